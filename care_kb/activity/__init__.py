@@ -1,0 +1,1 @@
+"""activity layer (see DESIGN.md)."""

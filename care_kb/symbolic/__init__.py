@@ -1,0 +1,1 @@
+"""symbolic layer (see DESIGN.md)."""

@@ -10,6 +10,7 @@
     portable articulated - graspable
     container wipingtool - portable
     bottle cup bowl - container
+    cerealbowl - bowl
     wiper sponge - wipingtool
     support window - surface
     table desk shelf tray nightstand - support

@@ -1,0 +1,219 @@
+"""The knowledge base: ontology + object database + one world in a single rdflib graph.
+
+It is the single source of truth for the world state. Every change goes through a
+transaction: the store records what it adds and removes, the SHACL shapes check the touched
+nodes, a violation rolls the change back and nothing is announced; a committed change is
+announced to subscribers (the intention graph, the simulator) as one :class:`Change`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+from rdflib import RDF, BNode, Graph, URIRef
+from rdflib.plugins.sparql import prepareQuery
+from rdflib.query import Result
+
+from care_kb.errors import UserError, ValidationError
+from care_kb.kb import loading
+from care_kb.kb.events import Change, Subscriber
+from care_kb.kb.namespaces import PREFIXES, WORLD
+from care_kb.kb.objects import ObjectAccess
+from care_kb.kb.store import RecordingMemory
+from care_kb.kb.validation import Validator
+
+
+class KnowledgeBase(ObjectAccess):
+    """Ontology, ODB and world facts in one graph, with transactions and change events."""
+
+    def __init__(self, world: Graph | None = None, source: Path | None = None) -> None:
+        self._store = RecordingMemory()
+        self.graph = Graph(store=self._store)
+        for prefix, ns in PREFIXES.items():
+            self.graph.bind(prefix, ns)
+        static = loading.static_graph()
+        for triple in static:
+            self.graph.add(triple)
+        self._static: frozenset[Any] = loading.static_triples()
+        if world is not None:
+            for triple in world:
+                self.graph.add(triple)
+        self.source = source
+        self._subscribers: list[Subscriber] = []
+        self._depth = 0
+        self._validator = Validator()
+        self._prepared: dict[str, Any] = {}
+        super().__init__(self.graph)
+
+    # ----------------------------------------------------------------- loading and saving
+    @classmethod
+    def from_scene(cls, name: str) -> KnowledgeBase:
+        """A built-in scene (``care-kb scenes`` lists them)."""
+        return cls.from_file(loading.scene_path(name))
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> KnowledgeBase:
+        """A world file: Turtle with instances, poses and facts."""
+        path = Path(path)
+        world = loading.parse_turtle(path)
+        kb = cls(world, source=path)
+        kb.check_world()
+        return kb
+
+    def world_graph(self) -> Graph:
+        """The world's own triples: everything not in the ontology or the ODB."""
+        world = Graph()
+        for prefix, ns in PREFIXES.items():
+            world.bind(prefix, ns)
+        for triple in self.graph:
+            if triple not in self._static:
+                world.add(triple)
+        return world
+
+    def save(self, path: str | Path) -> None:
+        """Write the world as Turtle atomically (temp file + rename): never half-written."""
+        loading.write_atomically(Path(path), self.world_graph().serialize(format="turtle"))
+
+    # ----------------------------------------------------------------------- events
+    def subscribe(self, subscriber: Subscriber) -> None:
+        """Receive every committed change, after it is committed."""
+        self._subscribers.append(subscriber)
+
+    def unsubscribe(self, subscriber: Subscriber) -> None:
+        self._subscribers.remove(subscriber)
+
+    # ------------------------------------------------------------------ transactions
+    @contextlib.contextmanager
+    def transaction(self, validate: bool = True) -> Iterator[Graph]:
+        """Group changes: validated and announced together, or rolled back together.
+
+        Nested transactions join the outermost one.
+        """
+        if self._depth:
+            self._depth += 1
+            try:
+                yield self.graph
+            finally:
+                self._depth -= 1
+            return
+        self._store.log = []
+        self._depth = 1
+        try:
+            yield self.graph
+            change = Change.from_log(self._store.log)
+            self._check_change(change, validate)
+        except BaseException:
+            self._rollback(self._store.log)
+            raise
+        finally:
+            self._store.log = None
+            self._depth = 0
+        if change:
+            self._invalidate_caches(change)
+            for subscriber in list(self._subscribers):
+                subscriber(change)
+
+    def _rollback(self, log: list[tuple[bool, Any]]) -> None:
+        self._store.log = None
+        for added, triple in reversed(log):
+            if added:
+                self.graph.remove(triple)
+            else:
+                self.graph.add(triple)
+        self._invalidate_caches(None)
+
+    def _check_change(self, change: Change, validate: bool) -> None:
+        touched_static = [t for t in change.removed if t in self._static]
+        if touched_static:
+            s, p, o = touched_static[0]
+            raise UserError(
+                f"the change removes {len(touched_static)} ontology/ODB triple(s), e.g. "
+                f"({s.n3()} {p.n3()} {o.n3()}); world changes may add or override class data "
+                "but not remove it: edit the class file instead"
+            )
+        if validate and change:
+            violations = self._validator.validate(self.graph, self._focus_nodes(change))
+            if violations:
+                raise ValidationError("the change violates the shapes; nothing was changed:", violations)
+
+    def _focus_nodes(self, change: Change) -> list[URIRef]:
+        """The named nodes a change touches (blank nodes resolved to the IRIs that own them)."""
+        focus: set[URIRef] = set()
+        for node in change.subjects | {t[2] for t in change.added | change.removed}:
+            focus.update(self._owners(node, change))
+        return sorted(focus)
+
+    def _owners(self, node: Any, change: Change, depth: int = 0) -> set[URIRef]:
+        if isinstance(node, URIRef):
+            return {node}
+        if not isinstance(node, BNode) or depth > 4:
+            return set()
+        parents = {s for s, _, _ in self.graph.triples((None, None, node))}
+        parents |= {t[0] for t in change.removed if t[2] == node}
+        owners: set[URIRef] = set()
+        for parent in parents:
+            owners |= self._owners(parent, change, depth + 1)
+        return owners
+
+    def check_world(self) -> None:
+        """Validate every world instance (on load). The shipped ODB is checked by its tests."""
+        focus = [WORLD[name] for name in self.instances()]
+        violations = self._validator.validate(self.graph, focus)
+        if violations:
+            where = f" in {self.source}" if self.source else ""
+            raise ValidationError(f"the world{where} violates the shapes:", violations)
+
+    def check_all(self) -> None:
+        """Validate the whole graph, ODB included (``care-kb validate``; takes seconds)."""
+        violations = self._validator.validate(self.graph, None)
+        if violations:
+            where = f" in {self.source}" if self.source else ""
+            raise ValidationError(f"the world{where} violates the shapes:", violations)
+
+    # ------------------------------------------------------------------------ SPARQL
+    def query(self, sparql: str, bindings: Mapping[str, Any] | None = None) -> Result:
+        """Run a SPARQL SELECT / ASK / CONSTRUCT; common prefixes are pre-bound.
+
+        Queries are prepared once and cached by text; values go in through ``bindings``
+        (``initBindings``), never by string formatting.
+        """
+        prepared = self._prepared.get(sparql)
+        if prepared is None:
+            try:
+                prepared = prepareQuery(sparql, initNs=dict(PREFIXES))
+            except Exception as exc:  # pyparsing's ParseException and friends
+                raise UserError(f"SPARQL syntax error: {_one_line(exc)}") from exc
+            self._prepared[sparql] = prepared
+        return self.graph.query(prepared, initBindings=dict(bindings or {}))
+
+    def update(self, sparql: str, bindings: Mapping[str, Any] | None = None) -> Change:
+        """Run a SPARQL UPDATE as one validated transaction; return what it changed."""
+        from rdflib.plugins.sparql import prepareUpdate
+
+        try:
+            prepared = prepareUpdate(sparql, initNs=dict(PREFIXES))
+        except Exception as exc:
+            raise UserError(f"SPARQL syntax error: {_one_line(exc)}") from exc
+        captured: list[Change] = []
+
+        def capture(change: Change) -> None:
+            captured.append(change)
+
+        self._subscribers.insert(0, capture)
+        try:
+            with self.transaction():
+                self.graph.update(prepared, initBindings=dict(bindings or {}))
+        finally:
+            self._subscribers.remove(capture)
+        return captured[0] if captured else Change()
+
+    # ------------------------------------------------------------------- instances
+    def has_instance(self, name: str) -> bool:
+        return (WORLD[name], RDF.type, None) in self.graph
+
+
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())

@@ -76,8 +76,10 @@ def test_end_effector_constraints_hold_all_six_axes(kb: KnowledgeBase) -> None:
 
 def test_pick_uses_finger_distance_then_binds(kb: KnowledgeBase) -> None:
     pick = _activities(kb)["pick"]
-    last = next(p for p in kb.graph.objects(pick, CARE.phase) if kb.graph.value(p, CARE.order) == Literal(3))
-    functions = {str(kb.graph.value(c, CARE.function)) for c in kb.graph.objects(last, CARE.constraint)}
+    phases = kb.graph.objects(pick, CARE.phase)
+    last = next(p for p in phases if kb.graph.value(p, CARE.order) == Literal(3))
+    constraints = kb.graph.objects(last, CARE.constraint)
+    functions = {str(kb.graph.value(c, CARE.function)) for c in constraints}
     assert {"finger_distance", "bind"} <= functions
 
 

@@ -118,9 +118,10 @@ class ObjectAccess:
         """Names of world instances (of ``cls`` and its subclasses when given), sorted."""
         names = []
         for s, o in self.graph.subject_objects(RDF.type):
-            if isinstance(s, URIRef) and str(s).startswith(str(WORLD)) and isinstance(o, URIRef):
-                if cls is None or self.is_subclass(o, cls):
-                    names.append(local_name(s))
+            if not (isinstance(s, URIRef) and isinstance(o, URIRef) and s.startswith(WORLD)):
+                continue
+            if cls is None or self.is_subclass(o, cls):
+                names.append(local_name(s))
         return sorted(set(names))
 
     def class_of(self, name: str) -> URIRef:

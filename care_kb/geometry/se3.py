@@ -1,0 +1,274 @@
+"""SE(3) basics: poses as 4×4 homogeneous matrices, quaternions ``[x, y, z, w]``.
+
+Conventions (DESIGN.md): metres, radians; a pose ``T`` maps points of its frame into the
+world, ``x_world = T · x_local``; ``T[:3, :3]`` is the rotation, ``T[:3, 3]`` the position.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from ._util import EPS, Array, pose, unit, vec3
+
+__all__ = [
+    "apply_twist",
+    "axis_angle_pose",
+    "invert",
+    "is_rigid",
+    "make_pose",
+    "matrix_to_quat",
+    "matrix_to_rpy",
+    "orthonormalize",
+    "pose_from_xyz_quat",
+    "pose_to_xyz_quat",
+    "quat_to_matrix",
+    "rodrigues",
+    "rot_x",
+    "rot_y",
+    "rot_z",
+    "rotate_about_line",
+    "rotation_angle",
+    "rpy_to_matrix",
+    "transform_point",
+    "translation",
+    "with_yaw",
+    "yaw_of",
+]
+
+
+def make_pose(R: npt.ArrayLike, p: npt.ArrayLike) -> Array:
+    """The 4×4 pose with rotation ``R`` (3×3) and position ``p`` (3-vector)."""
+    Rm = np.asarray(R, dtype=float)
+    if Rm.shape != (3, 3):
+        raise ValueError(f"R: expected a 3x3 rotation, got shape {Rm.shape}")
+    T = np.eye(4)
+    T[:3, :3] = Rm
+    T[:3, 3] = vec3(p, "p")
+    return T
+
+
+def translation(p: npt.ArrayLike) -> Array:
+    """``Trans(p)``: the pure translation pose."""
+    return make_pose(np.eye(3), p)
+
+
+def quat_to_matrix(q_xyzw: npt.ArrayLike) -> Array:
+    """The 3×3 rotation of quaternion ``[x, y, z, w]`` (normalised first)."""
+    q = np.asarray(q_xyzw, dtype=float)
+    if q.shape != (4,):
+        raise ValueError(f"quaternion: expected [x, y, z, w], got shape {q.shape}")
+    n = float(np.linalg.norm(q))
+    if not np.isfinite(n) or n < EPS:
+        raise ValueError(f"quaternion: cannot normalise {q.tolist()}")
+    x, y, z, w = q / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_to_quat(R: npt.ArrayLike) -> Array:
+    """Quaternion ``[x, y, z, w]`` of a 3×3 rotation (or a 4×4 pose's rotation), ``w ≥ 0``.
+
+    Shepperd's method (branch on the largest diagonal term), so it is accurate for every
+    rotation including half-turns.
+    """
+    m = np.asarray(R, dtype=float)
+    if m.shape == (4, 4):
+        m = m[:3, :3]
+    if m.shape != (3, 3):
+        raise ValueError(f"R: expected a 3x3 rotation or a 4x4 pose, got shape {m.shape}")
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s]
+    qa = np.array(q, dtype=float)
+    qa /= np.linalg.norm(qa)
+    return -qa if qa[3] < 0 else qa
+
+
+def pose_from_xyz_quat(p: npt.ArrayLike, q_xyzw: npt.ArrayLike) -> Array:
+    """The pose at position ``p`` with orientation quaternion ``[x, y, z, w]``."""
+    return make_pose(quat_to_matrix(q_xyzw), p)
+
+
+def pose_to_xyz_quat(T: npt.ArrayLike) -> tuple[Array, Array]:
+    """``(position, quaternion [x, y, z, w])`` of a pose; the inverse of `pose_from_xyz_quat`."""
+    Tm = pose(T, "T")
+    return Tm[:3, 3].copy(), matrix_to_quat(Tm[:3, :3])
+
+
+def rot_x(angle: float) -> Array:
+    """3×3 rotation about world x by ``angle``."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(angle: float) -> Array:
+    """3×3 rotation about world y by ``angle``."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(angle: float) -> Array:
+    """3×3 rotation about world z by ``angle``."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> Array:
+    """``Rz(yaw)·Ry(pitch)·Rx(roll)`` (fixed-axis x-y-z, PyBullet's Euler convention)."""
+    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+
+
+def matrix_to_rpy(R: npt.ArrayLike) -> tuple[float, float, float]:
+    """``(roll, pitch, yaw)`` with ``R = Rz(yaw)·Ry(pitch)·Rx(roll)``, pitch in [−π/2, π/2].
+
+    At gimbal lock (pitch = ±π/2) yaw is set to 0 and the rotation is carried by roll.
+    """
+    m = np.asarray(R, dtype=float)
+    if m.shape == (4, 4):
+        m = m[:3, :3]
+    cp = math.hypot(m[0, 0], m[1, 0])
+    pitch = math.atan2(-m[2, 0], cp)
+    if cp > 1e-9:
+        return math.atan2(m[2, 1], m[2, 2]), pitch, math.atan2(m[1, 0], m[0, 0])
+    return math.atan2(-m[1, 2], m[1, 1]), pitch, 0.0
+
+
+def yaw_of(T: npt.ArrayLike) -> float:
+    """Heading of a pose: the yaw of `matrix_to_rpy` (azimuth of the frame's x axis)."""
+    return matrix_to_rpy(T)[2]
+
+
+def with_yaw(T: npt.ArrayLike, yaw: float) -> Array:
+    """The pose at ``T``'s position with rotation ``Rz(yaw)`` (upright, heading ``yaw``)."""
+    return make_pose(rot_z(yaw), pose(T, "T")[:3, 3])
+
+
+def invert(T: npt.ArrayLike) -> Array:
+    """``T⁻¹`` of a rigid transform: ``[Rᵀ, −Rᵀp]`` (exact, no general matrix inverse)."""
+    Tm = pose(T, "T")
+    Rt = Tm[:3, :3].T
+    return make_pose(Rt, -Rt @ Tm[:3, 3])
+
+
+def is_rigid(T: npt.ArrayLike, tol: float = 1e-9) -> bool:
+    """True if ``T`` is a 4×4 rigid transform: finite, ``RᵀR = I``, ``det R = 1``, last row
+    ``0 0 0 1``, each within ``tol``."""
+    Tm = np.asarray(T, dtype=float)
+    if Tm.shape != (4, 4) or not np.all(np.isfinite(Tm)):
+        return False
+    R = Tm[:3, :3]
+    return bool(
+        np.max(np.abs(R.T @ R - np.eye(3))) <= tol
+        and abs(np.linalg.det(R) - 1.0) <= tol
+        and np.max(np.abs(Tm[3] - np.array([0.0, 0.0, 0.0, 1.0]))) <= tol
+    )
+
+
+def orthonormalize(R: npt.ArrayLike) -> Array:
+    """The rotation nearest to ``R`` (Frobenius norm, via SVD); use against drift."""
+    m = np.asarray(R, dtype=float)
+    U, _, Vt = np.linalg.svd(m)
+    D = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(U @ Vt)) or 1.0)])
+    return np.asarray(U @ D @ Vt, dtype=float)
+
+
+def rodrigues(axis: npt.ArrayLike, theta: float) -> Array:
+    """3×3 rotation about ``axis`` by ``theta`` — thesis (38), corrected per ERRATA.
+
+    The axis is normalised first, and entry (2,3) is ``y·z·(1−cθ) − x·sθ`` (the thesis
+    prints ``− z·sθ``, which is not a rotation). `axis_angle_pose` is the 4×4 form ``m``.
+    """
+    x, y, z = unit(axis, "axis")
+    c, s = math.cos(theta), math.sin(theta)
+    C = 1.0 - c
+    return np.array(
+        [
+            [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+            [x * y * C + z * s, c + y * y * C, y * z * C - x * s],
+            [x * z * C - y * s, y * z * C + x * s, c + z * z * C],
+        ]
+    )
+
+
+def axis_angle_pose(axis: npt.ArrayLike, theta: float) -> Array:
+    """The thesis' ``m(θ, r)`` of (38): `rodrigues` as a 4×4 pose with zero translation."""
+    return make_pose(rodrigues(axis, theta), np.zeros(3))
+
+
+def rotate_about_line(
+    T: npt.ArrayLike, point: npt.ArrayLike, axis: npt.ArrayLike, theta: float
+) -> Array:
+    """Rotate pose ``T`` by ``theta`` about the world line through ``point`` along ``axis``.
+
+    ``T' = Trans(p)·Rot(r, θ)·Trans(−p)·T`` — ERRATA for (39)–(41): the thesis' ``T·m(θ, r)``
+    would rotate about the frame's *local* axes instead of the world line.
+    """
+    Tm = pose(T, "T")
+    p = vec3(point, "point")
+    R = rodrigues(axis, theta)
+    out = np.eye(4)
+    out[:3, :3] = R @ Tm[:3, :3]
+    out[:3, 3] = R @ (Tm[:3, 3] - p) + p
+    return out
+
+
+def transform_point(T: npt.ArrayLike, x: npt.ArrayLike) -> Array:
+    """``T · x`` for a 3-D point ``x`` (local → world)."""
+    Tm = pose(T, "T")
+    return np.asarray(Tm[:3, :3] @ vec3(x, "x") + Tm[:3, 3], dtype=float)
+
+
+def rotation_angle(R_a: npt.ArrayLike, R_b: npt.ArrayLike) -> float:
+    """The angle in [0, π] of the relative rotation ``R_aᵀ·R_b`` (3×3 or 4×4 inputs).
+
+    Uses ``atan2(‖vee(Δ−Δᵀ)‖/2, (tr Δ − 1)/2)``, accurate near 0 and near π.
+    """
+    A = np.asarray(R_a, dtype=float)
+    B = np.asarray(R_b, dtype=float)
+    A = A[:3, :3] if A.shape == (4, 4) else A
+    B = B[:3, :3] if B.shape == (4, 4) else B
+    D = A.T @ B
+    sin_part = 0.5 * math.sqrt(
+        (D[2, 1] - D[1, 2]) ** 2 + (D[0, 2] - D[2, 0]) ** 2 + (D[1, 0] - D[0, 1]) ** 2
+    )
+    cos_part = 0.5 * (D[0, 0] + D[1, 1] + D[2, 2] - 1.0)
+    return math.atan2(sin_part, cos_part)
+
+
+def apply_twist(T: npt.ArrayLike, twist: npt.ArrayLike, dt: float) -> Array:
+    """Apply a world-frame twist ``[vx, vy, vz, wx, wy, wz]`` for ``dt`` seconds to pose ``T``.
+
+    The commanded frame ``e' = e ⊕ u·dt`` of DESIGN.md: the translation ``v·dt`` is added to
+    the position, and the rotation ``Rot(ω̂, ‖ω‖·dt)`` is pre-multiplied (world axes) about
+    the frame's own origin, so a pure rotation leaves the position unchanged. A zero twist
+    returns an exact copy of ``T``.
+    """
+    Tm = pose(T, "T")
+    u = np.asarray(twist, dtype=float)
+    if u.shape != (6,):
+        raise ValueError(f"twist: expected [vx, vy, vz, wx, wy, wz], got shape {u.shape}")
+    out = Tm.copy()
+    out[:3, 3] = Tm[:3, 3] + u[:3] * dt
+    w = u[3:]
+    speed = float(np.linalg.norm(w))
+    if speed >= EPS and dt != 0.0:
+        out[:3, :3] = rodrigues(w, speed * dt) @ Tm[:3, :3]
+    return out

@@ -7,6 +7,15 @@ points). Every public name is re-exported here: ``from care_kb.geometry import X
 """
 
 from ._util import EPS, Array, perpendicular
+from .grasp import (
+    GRASP_ROTATION_WEIGHT,
+    closest_grasp,
+    finger_distances,
+    fixture_step,
+    interpolated_grasp_point,
+    orient_like,
+    symmetric_grasp,
+)
 from .projections import (
     door_circle,
     plane_from_points,
@@ -43,15 +52,21 @@ from .se3 import (
 
 __all__ = [
     "EPS",
+    "GRASP_ROTATION_WEIGHT",
     "Array",
     "apply_twist",
     "axis_angle_pose",
+    "closest_grasp",
     "door_circle",
+    "finger_distances",
+    "fixture_step",
+    "interpolated_grasp_point",
     "invert",
     "is_rigid",
     "make_pose",
     "matrix_to_quat",
     "matrix_to_rpy",
+    "orient_like",
     "orthonormalize",
     "perpendicular",
     "plane_from_points",
@@ -70,6 +85,7 @@ __all__ = [
     "rotation_angle",
     "rpy_to_matrix",
     "signed_distance_to_plane",
+    "symmetric_grasp",
     "transform_point",
     "translation",
     "with_yaw",

@@ -1,0 +1,179 @@
+"""Pick activity geometry, thesis 4.5.1: grasp choice, symmetric grasps, the grasp-path
+virtual fixture and the finger-distance check (numpy only)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from ._util import EPS, Array, point, pose, reject, unit, vec3
+from .se3 import invert, make_pose, rotate_about_line, rotation_angle
+
+__all__ = [
+    "GRASP_ROTATION_WEIGHT",
+    "closest_grasp",
+    "finger_distances",
+    "fixture_step",
+    "interpolated_grasp_point",
+    "orient_like",
+    "symmetric_grasp",
+]
+
+GRASP_ROTATION_WEIGHT = 0.1
+"""Metres of hand travel one radian of orientation difference weighs in `closest_grasp`.
+
+A half turn (π rad) then counts as ≈ 0.31 m, about the distance at which a pick starts: grasps
+on different sides of an object are told apart by position, and grasps at (nearly) the same
+place — a handle offered from two directions — by the rotation the hand would need.
+"""
+
+
+def closest_grasp(
+    object_pose: npt.ArrayLike,
+    grasps: Sequence[npt.ArrayLike],
+    ee_pose: npt.ArrayLike,
+    rotation_weight: float = GRASP_ROTATION_WEIGHT,
+) -> tuple[int, Array]:
+    """``(index, world grasp frame)`` of the grasp of the graspset closest to the hand (4.5.1).
+
+    ``grasps`` are poses relative to the object frame (thesis (14)); each is taken to the
+    world, ``g' = f·g`` (16), and scored ``‖p(g') − p(e)‖ + rotation_weight · ∠(R(g'), R(e))``
+    (metres + metres/radian · radians). Ties go to the lowest index.
+    """
+    F = pose(object_pose, "object_pose")
+    E = pose(ee_pose, "ee_pose")
+    if len(grasps) == 0:
+        raise ValueError("closest_grasp: the graspset is empty")
+    best_i, best_cost, best_T = -1, math.inf, np.eye(4)
+    for i, g in enumerate(grasps):
+        G = F @ pose(g, f"grasps[{i}]")
+        travel = float(np.linalg.norm(G[:3, 3] - E[:3, 3]))
+        cost = travel + rotation_weight * rotation_angle(G, E)
+        if cost < best_cost:
+            best_i, best_cost, best_T = i, cost, G
+    return best_i, best_T
+
+
+def orient_like(ee_pose: npt.ArrayLike, frame: npt.ArrayLike) -> Array:
+    """Thesis (17): the end effector at its own position with the rotation of ``frame``
+    (a world grasp frame ``g' = f·g`` (16)) — phase 1 of the pick."""
+    E = pose(ee_pose, "ee_pose")
+    return make_pose(pose(frame, "frame")[:3, :3], E[:3, 3])
+
+
+def _azimuth(a_unit: Array, ref: Array, v: Array) -> float:
+    """Signed angle about ``a_unit`` from ``ref`` to ``v`` (both ⟂ ``a_unit``), via atan2."""
+    return math.atan2(float(a_unit @ np.cross(ref, v)), float(ref @ v))
+
+
+def symmetric_grasp(
+    object_pose: npt.ArrayLike,
+    grasp_rel: npt.ArrayLike,
+    ee_pose: npt.ArrayLike,
+    axis_local: npt.ArrayLike = (0.0, 0.0, 1.0),
+) -> Array:
+    """World grasp frame for an object symmetric about ``axis_local`` — ERRATA for (18)–(21).
+
+    The predefined grasp ``g = f·grasp_rel`` is rotated about the symmetry axis (the line
+    through the object origin ``o`` along ``R_f·axis_local``) by the signed azimuth
+    ``atan2`` from ``(g−o)_⊥`` to ``(e−o)_⊥`` (both projected on the plane ⟂ the axis). The
+    result keeps the grasp's distance to the axis, its height along it and its orientation
+    relative to the object, so it points at the object from the user's side.
+
+    ``ee_pose`` may be a pose or a position. If the hand or the grasp is on the axis the
+    azimuth is undefined and the predefined grasp is returned unchanged.
+    """
+    F = pose(object_pose, "object_pose")
+    G = F @ pose(grasp_rel, "grasp_rel")
+    o = F[:3, 3]
+    a = unit(F[:3, :3] @ vec3(axis_local, "axis_local"), "axis_local")
+    g_perp = reject(G[:3, 3] - o, a)
+    e_perp = reject(point(ee_pose, "ee_pose") - o, a)
+    if float(np.linalg.norm(g_perp)) < EPS or float(np.linalg.norm(e_perp)) < EPS:
+        return G
+    return rotate_about_line(G, o, a, _azimuth(a, g_perp, e_perp))
+
+
+def interpolated_grasp_point(
+    object_pose: npt.ArrayLike,
+    grasp_world: npt.ArrayLike,
+    ee_pos: npt.ArrayLike,
+    axis: npt.ArrayLike = (0.0, 0.0, 1.0),
+) -> Array:
+    """The interpolated grasp point of a symmetric object — ERRATA for (22)–(27).
+
+    ``p(g'') = o + h·â + d_gf · (e−o)_⊥ / ‖(e−o)_⊥‖``: on the line from the object towards the
+    hand, at the grasp's distance ``d_gf = ‖(g−o)_⊥‖`` from the axis and at the grasp's height
+    ``h = (g−o)·â`` (for an upright object, ``z = g_z``). ``axis`` is the symmetry axis in
+    the *object* frame, like `symmetric_grasp`'s ``axis_local``. If the hand is on the axis
+    the grasp's own direction ``(g−o)_⊥`` is kept (``p(g'') = p(g)``).
+    """
+    F = pose(object_pose, "object_pose")
+    o = F[:3, 3]
+    a = unit(F[:3, :3] @ vec3(axis, "axis"), "axis")
+    gv = point(grasp_world, "grasp_world") - o
+    h = float(gv @ a)
+    g_perp = reject(gv, a)
+    d_gf = float(np.linalg.norm(g_perp))
+    e_perp = reject(point(ee_pos, "ee_pos") - o, a)
+    ne = float(np.linalg.norm(e_perp))
+    if ne >= EPS:
+        direction = e_perp / ne
+    elif d_gf >= EPS:
+        direction = g_perp / d_gf
+    else:
+        direction = np.zeros(3)
+    return np.asarray(o + h * a + d_gf * direction, dtype=float)
+
+
+def fixture_step(
+    current: npt.ArrayLike, target: npt.ArrayLike, commanded_displacement: npt.ArrayLike
+) -> Array:
+    """One step of the virtual fixture on the line to ``target`` — ERRATA for (28)–(30).
+
+    With ``û`` the unit direction from ``current`` to ``target`` and ``d`` the commanded
+    displacement: if ``d·û ≥ 0`` the new position is ``p + min(d·û, ‖target − p‖)·û`` (the
+    command projected on the line, never past the target); if ``d·û < 0`` (a command away
+    from the target) it passes through unprojected, ``p + d``, so the user can cancel. At the
+    target (no direction) every command is treated as leaving and passes through.
+    ``current`` and ``target`` may be poses or positions; the new position is returned.
+    """
+    p = point(current, "current")
+    delta = point(target, "target") - p
+    d = vec3(commanded_displacement, "commanded_displacement")
+    dist = float(np.linalg.norm(delta))
+    if dist < EPS:
+        return np.asarray(p + d, dtype=float)
+    u = delta / dist
+    s = float(d @ u)
+    if s < 0.0:
+        return np.asarray(p + d, dtype=float)
+    if s >= dist:
+        return point(target, "target")
+    return np.asarray(p + s * u, dtype=float)
+
+
+def finger_distances(
+    object_point: npt.ArrayLike,
+    ee_pose_now: npt.ArrayLike,
+    finger_frames_now: Sequence[npt.ArrayLike],
+    ee_pose_candidate: npt.ArrayLike,
+) -> Array:
+    """Distances from ``object_point`` to each finger if the hand were at ``ee_pose_candidate``
+    — thesis (32)–(34), the ``finger_distance`` end-effector constraint.
+
+    For each finger frame ``t``: ``d_{e,t} = e⁻¹·t`` (32), ``t' = ė·d_{e,t}`` (33), and the
+    Euclidean distance ``‖p(t') − f‖`` (34). Returned in the order of ``finger_frames_now``
+    (e.g. thumb, forefinger). ``object_point`` may be a pose or a position.
+    """
+    f = point(object_point, "object_point")
+    E_inv = invert(ee_pose_now)
+    E_dot = pose(ee_pose_candidate, "ee_pose_candidate")
+    out = np.empty(len(finger_frames_now))
+    for i, t in enumerate(finger_frames_now):
+        t_new = E_dot @ (E_inv @ pose(t, f"finger_frames_now[{i}]"))
+        out[i] = float(np.linalg.norm(t_new[:3, 3] - f))
+    return out

@@ -16,6 +16,7 @@ from .grasp import (
     orient_like,
     symmetric_grasp,
 )
+from .pour import WORLD_UP, pour_axis, pour_phase1, pour_phase2, tilt_angle, upright
 from .projections import (
     door_circle,
     plane_from_points,
@@ -49,14 +50,24 @@ from .se3 import (
     with_yaw,
     yaw_of,
 )
+from .surface import (
+    correct_roi,
+    roi_contains,
+    roi_coordinates,
+    roi_distance_point,
+    roi_frame,
+    roi_point,
+)
 
 __all__ = [
     "EPS",
     "GRASP_ROTATION_WEIGHT",
+    "WORLD_UP",
     "Array",
     "apply_twist",
     "axis_angle_pose",
     "closest_grasp",
+    "correct_roi",
     "door_circle",
     "finger_distances",
     "fixture_step",
@@ -72,12 +83,20 @@ __all__ = [
     "plane_from_points",
     "pose_from_xyz_quat",
     "pose_to_xyz_quat",
+    "pour_axis",
+    "pour_phase1",
+    "pour_phase2",
     "project_point_on_circle",
     "project_point_on_line",
     "project_point_on_plane",
     "project_point_on_segment",
     "quat_to_matrix",
     "rodrigues",
+    "roi_contains",
+    "roi_coordinates",
+    "roi_distance_point",
+    "roi_frame",
+    "roi_point",
     "rot_x",
     "rot_y",
     "rot_z",
@@ -86,8 +105,10 @@ __all__ = [
     "rpy_to_matrix",
     "signed_distance_to_plane",
     "symmetric_grasp",
+    "tilt_angle",
     "transform_point",
     "translation",
+    "upright",
     "with_yaw",
     "yaw_of",
 ]

@@ -37,7 +37,9 @@ from care_kb.geometry import (
     with_yaw,
 )
 
-settings.register_profile("geometry", max_examples=int(os.environ.get("GEOMETRY_EXAMPLES", "200")), deadline=None)
+# GEOMETRY_EXAMPLES=3000 for a deeper local run; 200 keeps the suite fast.
+EXAMPLES = int(os.environ.get("GEOMETRY_EXAMPLES", "200"))
+settings.register_profile("geometry", max_examples=EXAMPLES, deadline=None)
 settings.load_profile("geometry")
 
 coord = st.floats(-2.0, 2.0, allow_nan=False, allow_infinity=False)
@@ -51,9 +53,7 @@ directions = (
     .filter(lambda v: np.linalg.norm(v) > 0.1)
     .map(lambda v: v / np.linalg.norm(v))
 )
-quats = (
-    st.tuples(coord, coord, coord, coord).map(np.array).filter(lambda q: np.linalg.norm(q) > 0.1)
-)
+quats = st.tuples(coord, coord, coord, coord).map(np.array).filter(lambda q: np.linalg.norm(q) > 0.1)
 rotations = quats.map(quat_to_matrix)
 poses = st.builds(make_pose, rotations, points)
 
@@ -148,9 +148,7 @@ def rois(draw):
     return np.array([transform_point(W, p) for p in local])
 
 
-@given(
-    rois(), unit_interval, unit_interval, small, st.lists(steps, min_size=1, max_size=25), rotations
-)
+@given(rois(), unit_interval, unit_interval, small, st.lists(steps, min_size=1, max_size=25), rotations)
 def test_correct_roi_stays_on_plane_and_inside(roi, a0, b0, off, commands, R):
     p1, n = plane_from_points(*roi)
     u, v = roi[1] - roi[0], roi[2] - roi[0]

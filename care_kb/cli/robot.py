@@ -17,6 +17,7 @@ from care_kb.errors import UserError
 from care_kb.robot import (
     EE_FRAME,
     Kinematics,
+    Workspace,
     load_robot,
     pos_quat_from_pose,
     pose_from_pos_quat,
@@ -118,6 +119,13 @@ def cmd_ik(args: argparse.Namespace) -> int:
         raise UserError(f"target pose: {exc}") from None
     seed = None if args.seed is None else _joints(kin, args.seed, "--seed")
     result = kin.ik(target, seed, in_base=True, restarts=True)
+    message = result.message
+    if not result.success:
+        ws = Workspace(kin.robot)
+        reach = float(np.linalg.norm(ws.wrist_centre(target) - ws.shoulder))
+        if not ws.min_reach <= reach <= ws.max_reach:
+            message = (f"out of reach: the wrist centre would be {reach:.3f} m from the "
+                       f"shoulder, the arm reaches {ws.min_reach:.3f}–{ws.max_reach:.3f} m")
     out = {
         "success": result.success,
         "q": [float(v) for v in result.q] if result.success else None,
@@ -127,7 +135,7 @@ def cmd_ik(args: argparse.Namespace) -> int:
         "iterations": result.iterations,
         "restarts": result.restarts,
         "time_ms": result.time_ms,
-        "message": result.message,
+        "message": message,
         "seed": kin.ik_solver.seed,
     }
     if args.json:
@@ -137,7 +145,7 @@ def cmd_ik(args: argparse.Namespace) -> int:
         print(f"error {result.position_error:.1e} m, {result.rotation_error:.1e} rad "
               f"({result.iterations} iterations, {result.time_ms:.2f} ms)")
     else:
-        print(f"care-kb: robot ik: no solution: {result.message}", file=sys.stderr)
+        print(f"care-kb: robot ik: no solution: {message}", file=sys.stderr)
     return 0 if result.success else 1
 
 

@@ -1,0 +1,160 @@
+"""Distance points (thesis Fig. 14): where an object is, as seen from a query point.
+
+Each class names its ``get_distance_point`` in the ODB as ``care:distancePoint``:
+
+* ``frame`` — the object frame's origin (the manipulator: its base);
+* ``toolframe`` — the toolframe's origin (a drawer's handle); the frame if it has none;
+* ``centre`` — the middle of its shape from the class dimensions (box: half its size, from
+  the corner when ``care:frameAtCorner``, else above the bottom centre; cylinder: half its
+  height above the bottom centre); the frame if it has no dimensions;
+* ``roi`` — the query point projected on the region of interest's plane and clamped into it
+  (a table's top: an object above the middle of a table is near it, although the table's
+  frame is at a corner).
+
+The class data are read once per object (typed accessors, no SPARQL); the world points are
+cached per object and dropped when its pose changes (:meth:`DistancePoints.moved`, called by
+the sync layer on the KB's change events), so ranking and reach tests touch no RDF.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from care_kb.errors import UserError
+from care_kb.geometry import roi_distance_point
+from care_kb.kb import CARE, KnowledgeBase
+
+Array = npt.NDArray[np.float64]
+
+KINDS = ("frame", "toolframe", "centre", "roi")
+
+
+@dataclass(frozen=True)
+class PointSpec:
+    """An object's distance-point rule: ``kind`` and its data in the object frame."""
+
+    kind: str
+    local: Array | None = None  # toolframe / centre offset (3,)
+    roi: Array | None = None  # roi: p1, p2, p3 (3×3, a point a row)
+
+
+def point_spec(kb: KnowledgeBase, name: str) -> PointSpec:
+    """Read an object's distance-point rule from the ODB (class data, nearest first)."""
+    kind = str(kb.value(name, CARE.distancePoint, "frame"))
+    if kind == "roi":
+        roi = kb.roi(name)
+        if roi is not None:
+            return PointSpec("roi", roi=roi)
+        kind = "centre"  # a surface without an ROI: its middle
+    if kind == "toolframe":
+        tool = kb.relative_pose(name, CARE.toolframe)
+        if tool is not None:
+            return PointSpec("toolframe", local=tool[:3, 3].copy())
+        return PointSpec("frame")
+    if kind == "centre":
+        centre = shape_centre(kb, name)
+        return PointSpec("centre", local=centre) if centre is not None else PointSpec("frame")
+    return PointSpec("frame")
+
+
+def shape_centre(kb: KnowledgeBase, name: str) -> Array | None:
+    """The middle of the object's shape in its frame, from the class dimensions."""
+    shape = kb.value(name, CARE.shape)
+    if shape == CARE.Cylinder:
+        height = kb.value(name, CARE.height)
+        return None if height is None else np.array([0.0, 0.0, float(height) / 2])
+    sizes = [kb.value(name, p) for p in (CARE.sizeX, CARE.sizeY, CARE.sizeZ)]
+    if any(s is None for s in sizes):
+        return None
+    sx, sy, sz = (float(s) for s in sizes)
+    if kb.value(name, CARE.frameAtCorner, False):
+        return np.array([sx / 2, sy / 2, sz / 2])
+    return np.array([0.0, 0.0, sz / 2])
+
+
+class DistancePoints:
+    """Per-object distance-point rules and cached world geometry."""
+
+    def __init__(self, kb: KnowledgeBase) -> None:
+        self.kb = kb
+        self._specs: dict[str, PointSpec] = {}
+        self._world: dict[str, Array | None] = {}  # world point, or world ROI points
+        self._frames: dict[str, Array | None] = {}  # world frame origin
+
+    def learn(self, names: Iterable[str]) -> None:
+        """Read the rules of these objects now (at creation / when objects are added)."""
+        for name in names:
+            self._specs[name] = point_spec(self.kb, name)
+            self._world.pop(name, None)
+            self._frames.pop(name, None)
+
+    def forget(self, name: str) -> None:
+        self._specs.pop(name, None)
+        self._world.pop(name, None)
+        self._frames.pop(name, None)
+
+    def moved(self, names: Iterable[str]) -> None:
+        """These objects' poses changed: drop their cached world geometry."""
+        for name in names:
+            self._world.pop(name, None)
+            self._frames.pop(name, None)
+
+    def spec(self, name: str) -> PointSpec:
+        spec = self._specs.get(name)
+        if spec is None:
+            spec = self._specs[name] = point_spec(self.kb, name)
+        return spec
+
+    def _pose(self, name: str) -> Array | None:
+        if not self.kb.has_instance(name):
+            return None
+        try:
+            return self.kb.pose(name)
+        except UserError:  # an object without a pose (a content): nowhere
+            return None
+
+    def frame(self, name: str) -> Array | None:
+        """The object's frame origin in the world (None if it has no pose)."""
+        if name in self._frames:
+            return self._frames[name]
+        T = self._pose(name)
+        origin = None if T is None else T[:3, 3].copy()
+        self._frames[name] = origin
+        return origin
+
+    def _world_data(self, name: str) -> Array | None:
+        if name in self._world:
+            return self._world[name]
+        spec = self.spec(name)
+        T = self._pose(name)
+        data: Array | None
+        if T is None:
+            data = None
+        elif spec.kind == "roi":
+            assert spec.roi is not None
+            data = spec.roi @ T[:3, :3].T + T[:3, 3]
+        elif spec.local is not None:
+            data = T[:3, :3] @ spec.local + T[:3, 3]
+        else:
+            data = T[:3, 3].copy()
+        self._world[name] = data
+        return data
+
+    def point(self, name: str, query: npt.ArrayLike) -> Array | None:
+        """``get_distance_point`` of ``name`` for a query point (None if it has no pose)."""
+        data = self._world_data(name)
+        if data is None:
+            return None
+        if data.ndim == 2:
+            return roi_distance_point(data, np.asarray(query, dtype=float))
+        return data
+
+    def distance(self, name: str, query: npt.ArrayLike) -> float:
+        """Distance from ``query`` to the object's distance point (inf if it has no pose)."""
+        q = np.asarray(query, dtype=float)
+        p = self.point(name, q)
+        return float("inf") if p is None else float(np.linalg.norm(q - p))

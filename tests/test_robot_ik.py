@@ -66,6 +66,9 @@ def test_unreachable_pose_fails_cleanly(kin: Kinematics) -> None:
     assert result.restarts > 0
     assert kin.robot.within_limits(result.q)
     assert result.position_error > 1.0
+    pos, rot = _errors(kin, result.q, target)
+    assert result.position_error == pytest.approx(pos, abs=1e-9)
+    assert result.rotation_error == pytest.approx(rot, abs=1e-6)
     assert "error" in result.message
 
 

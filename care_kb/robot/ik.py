@@ -152,8 +152,16 @@ class IKSolver:
             q, push = self._rng.uniform(self._lower, self._upper), False
         elapsed = (time.perf_counter() - t0) * 1e3
         why = "time budget exhausted" if time.perf_counter() >= deadline else "did not converge"
+        best_pe, best_re = self._errors(best_q, goal)
         return IKResult(False, best_q, best_pe, best_re, total_iters, n_restarts, elapsed,
                         f"{why}: position error {best_pe:.2e} m, rotation error {best_re:.2e} rad")
+
+    def _errors(self, q: np.ndarray, goal: pin.SE3) -> tuple[float, float]:
+        """Exact position (m) and rotation (rad) error of ``q``'s ee from ``goal``."""
+        pin.forwardKinematics(self._model, self._data, q)
+        i_m_d = pin.updateFramePlacement(self._model, self._data, self._fid).actInv(goal)
+        return (float(np.linalg.norm(i_m_d.translation)),
+                float(np.linalg.norm(pin.log3(i_m_d.rotation))))
 
     def _descend(self, q: np.ndarray, goal: pin.SE3, deadline: float, push: bool
                  ) -> tuple[np.ndarray, int, float, float, bool]:
@@ -198,14 +206,19 @@ class IKSolver:
             if cost > jlog_cost:  # far off: linearise log6 too (≈ identity near the goal)
                 jac = pin.Jlog6(i_m_d.inverse()).dot(jac)
             jjt = jac.dot(jac.T)
+            diag = jjt.ravel()[::7]  # a view of the diagonal: damp in place
             lam2 = opt.damping + opt.error_damping * cost
-            llt.compute(jjt + lam2 * eye6)
-            rcond = llt.rcond()
-            if rcond < opt.singular_rcond:  # near a singularity: damp harder, still ∝ |e|²
-                ramp = 1.0 - rcond / opt.singular_rcond
-                lam2 += opt.singular_damping * ramp * cost
-                llt.compute(jjt + lam2 * eye6)
-            z = self._limit_push(ql, cost) if push else None
+            diag += lam2
+            llt.compute(jjt)
+            if opt.singular_damping * cost > opt.damping:  # else it could not matter
+                rcond = llt.rcond()
+                if rcond < opt.singular_rcond:  # near a singularity: damp harder, still ∝ |e|²
+                    extra = opt.singular_damping * (1.0 - rcond / opt.singular_rcond) * cost
+                    diag += extra
+                    lam2 += extra
+                    llt.compute(jjt)
+            # the push is negligible (≤ gain·|e|/push_full_error) once within a millimetre
+            z = self._limit_push(ql, cost) if push and cost > 1e-6 else None
             v = llt.solve(err if z is None else err - jac.dot(z)).dot(jac)
             if z is not None:
                 v += z

@@ -16,6 +16,7 @@ from care_kb.robot import (
     default_base_pose,
     finger_positions,
     load_robot,
+    pedestal_box,
     pos_quat_from_pose,
     pose_from_pos_quat,
     urdf_path,
@@ -131,3 +132,12 @@ def test_quaternion_round_trip_is_xyzw() -> None:
     pos, quat = pos_quat_from_pose(pose)
     np.testing.assert_allclose(pos, [1, 2, 3])
     np.testing.assert_allclose(quat, [0, 0, 1, 0], atol=1e-12)
+
+
+def test_pedestal_box_reaches_from_the_floor_to_the_base() -> None:
+    centre, half = pedestal_box(default_base_pose())
+    np.testing.assert_allclose(centre, [0.0, 0.0, 0.30])
+    np.testing.assert_allclose(half[2], 0.30)
+    assert centre[2] + half[2] == pytest.approx(0.60)
+    with pytest.raises(ValueError, match="pedestal"):
+        pedestal_box(np.eye(4))

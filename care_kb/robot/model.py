@@ -68,6 +68,20 @@ def default_base_pose() -> np.ndarray:
     return pose_from_pos_quat(DEFAULT_BASE_POSITION, DEFAULT_BASE_QUATERNION)
 
 
+PEDESTAL_HALF_WIDTH = 0.15
+"""Half the side of the square pedestal (the iiwa's link_0 footprint is about 0.26 m)."""
+
+
+def pedestal_box(base_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and half extents of the pedestal box the simulator adds under the base: from the
+    floor (z = 0) up to the base origin, axis-aligned (a tilted base sits on its top centre)."""
+    height = float(base_pose[2, 3])
+    if height <= 0.0:
+        raise ValueError(f"the base is at z = {height} m: no room for a pedestal")
+    centre = np.array([base_pose[0, 3], base_pose[1, 3], height / 2])
+    return centre, np.array([PEDESTAL_HALF_WIDTH, PEDESTAL_HALF_WIDTH, height / 2])
+
+
 def _checked_pose(pose: np.ndarray | None) -> np.ndarray:
     """A copy of ``pose`` as a read-only rigid 4×4 matrix; ValueError if it is not one."""
     out = default_base_pose() if pose is None else np.array(pose, dtype=float)

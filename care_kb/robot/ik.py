@@ -36,7 +36,9 @@ class IKOptions:
     tol_rotation: float = 1e-5
     """… and the rotation error (rad, angle of the residual rotation) at most this."""
     time_budget: float = 0.005
-    """Seconds for one solve, restarts included."""
+    """Seconds for one solve, restarts included, in this thread's CPU time: a loaded machine
+    then makes solves slower but not less successful (wall-clock deadlines are the control
+    loop's business)."""
     max_iterations: int = 40
     """Iterations per attempt before restarting (or failing, without restarts)."""
     stall_iterations: int = 6
@@ -119,7 +121,7 @@ class IKSolver:
         t0 = time.perf_counter()
         opt = self.options
         budget = opt.time_budget if time_budget is None else time_budget
-        deadline = t0 + budget
+        deadline = time.thread_time() + budget
         target = np.asarray(target, dtype=float)
         if target.shape != (4, 4) or not math.isfinite(target.sum()):
             raise ValueError("IK target must be a finite 4×4 pose")
@@ -146,12 +148,12 @@ class IKSolver:
             if ok:
                 return IKResult(True, q, pe, re, total_iters, n_restarts,
                                 (time.perf_counter() - t0) * 1e3, "converged")
-            if not allow_restarts or time.perf_counter() >= deadline:
+            if not allow_restarts or time.thread_time() >= deadline:
                 break
             n_restarts += 1
             q, push = self._rng.uniform(self._lower, self._upper), False
         elapsed = (time.perf_counter() - t0) * 1e3
-        why = "time budget exhausted" if time.perf_counter() >= deadline else "did not converge"
+        why = "time budget exhausted" if time.thread_time() >= deadline else "did not converge"
         best_pe, best_re = self._errors(best_q, goal)
         return IKResult(False, best_q, best_pe, best_re, total_iters, n_restarts, elapsed,
                         f"{why}: position error {best_pe:.2e} m, rotation error {best_re:.2e} rad")
@@ -200,7 +202,7 @@ class IKSolver:
                     return q, it, p2 ** 0.5, r2 ** 0.5, True
             if it == opt.max_iterations or stall >= opt.stall_iterations:
                 break
-            if time.perf_counter() >= deadline:
+            if time.thread_time() >= deadline:
                 break
             jac = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
             if cost > jlog_cost:  # far off: linearise log6 too (≈ identity near the goal)

@@ -1,0 +1,247 @@
+"""The executor: a PyBullet simulation of the KB's world that the controller drives.
+
+    with Executor(kb, mode="kinematic") as sim:
+        sim.set_joint_targets(q)      # IK output
+        sim.step(4)                   # physics for the free objects (1/240 s a step)
+        sim.bind("bottle")            # close the fingers, hold it
+        ...
+        sim.release()
+        sim.read_back()               # object poses into the KB, one transaction
+        sim.snapshot("view.png")      # the user's view (thesis Fig. 33)
+
+Each executor owns its physics client (``DIRECT`` unless ``gui=True``) and passes its id to
+every PyBullet call, so several coexist (tests, a planner's look-ahead) and none uses the
+global default client. Modes (see :mod:`care_kb.sim.arm`): ``dynamic`` — position control,
+the default; ``kinematic`` — the arm is put at its targets at once, what teleoperation uses.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+from types import TracebackType
+
+import numpy as np
+import numpy.typing as npt
+
+from care_kb.geometry import rotation_angle
+from care_kb.kb import KnowledgeBase
+from care_kb.robot.kinematics import finger_positions
+from care_kb.robot.model import RobotModel
+from care_kb.sim._bullet import p
+from care_kb.sim.arm import HOME_Q, Mode
+from care_kb.sim.bodies import set_body_frame
+from care_kb.sim.camera import Camera, render, user_seat
+from care_kb.sim.png import write_png
+from care_kb.sim.scene import Scene, SimObject, build_scene, wake
+from care_kb.sim.skills import Binding, Hand
+
+Array = np.ndarray
+
+TIME_STEP = 1.0 / 240.0
+GRAVITY = -9.81
+MOVED_POSITION = 1e-6
+"""read_back writes an object whose frame moved more than this (m) …"""
+MOVED_ANGLE = 1e-6
+"""… or turned more than this (rad) from its KB pose."""
+_MODES = ("kinematic", "dynamic")
+
+
+class Executor:
+    """The simulated world of one KB: objects, the robot, its hand skills, snapshots."""
+
+    def __init__(self, kb: KnowledgeBase, *, mode: Mode = "dynamic", gui: bool = False,
+                 q0: npt.ArrayLike | None = None, manipulator: str | None = None,
+                 robot: RobotModel | None = None, time_step: float = TIME_STEP,
+                 gravity: float = GRAVITY) -> None:
+        if mode not in _MODES:
+            raise ValueError(f"mode must be 'kinematic' or 'dynamic', got {mode!r}")
+        self.kb = kb
+        self.mode: Mode = mode
+        self.time_step = float(time_step)
+        self._closed = True
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        if self.client < 0:
+            raise RuntimeError("could not start a PyBullet physics client"
+                               + (" with a GUI (is there a display?)" if gui else ""))
+        self._closed = False
+        try:
+            p.setGravity(0.0, 0.0, gravity, physicsClientId=self.client)
+            p.setTimeStep(self.time_step, physicsClientId=self.client)
+            if gui:
+                p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=self.client)
+            self.scene: Scene = build_scene(self.client, kb, manipulator, robot)
+            self.hand = Hand(self.scene)
+            self.scene.arm.reset(HOME_Q if q0 is None else q0)
+        except BaseException:
+            self.close()
+            raise
+        if gui:
+            cam = self.camera()
+            p.resetDebugVisualizerCamera(1.2, 30.0, -25.0, list(cam.target),
+                                         physicsClientId=self.client)
+
+    # -- lifetime ------------------------------------------------------------------------
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            p.disconnect(physicsClientId=self.client)
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort at interpreter exit
+        with contextlib.suppress(Exception):
+            self.close()
+
+    # -- the scene -------------------------------------------------------------------------
+    @property
+    def objects(self) -> dict[str, SimObject]:
+        """KB name → simulated object (body id, link, joint)."""
+        return self.scene.objects
+
+    @property
+    def robot_id(self) -> int:
+        return self.scene.arm.body
+
+    @property
+    def robot(self) -> RobotModel:
+        """The robot model as mounted here (the manipulator's KB base pose)."""
+        return self.scene.arm.robot
+
+    def body_id(self, name: str) -> int:
+        return self._object(name).body
+
+    def joint_index(self, name: str) -> int | None:
+        """The drawer's or door's joint index in its body (``None`` for other objects)."""
+        return self._object(name).joint
+
+    def _object(self, name: str) -> SimObject:
+        try:
+            return self.scene.objects[name]
+        except KeyError:
+            raise ValueError(f"unknown simulated object {name!r}; expected one of: "
+                             f"{', '.join(sorted(self.scene.objects))}") from None
+
+    def object_pose(self, name: str) -> Array:
+        """The object's frame now, in the KB's convention (a drawer: joint-displaced)."""
+        self._object(name)
+        return self.scene.object_frame(name)
+
+    def joint_value(self, name: str) -> float:
+        """A drawer's slide (m) or a door's hinge angle (rad)."""
+        self._object(name)
+        return self.scene.joint_value(name)
+
+    def set_joint_value(self, name: str, q: float) -> float:
+        """Put a drawer or door at ``q`` (clamped to its limits); the value set."""
+        self._object(name)
+        return self.scene.set_joint_value(name, q, hold=self.hand.bound == name)
+
+    def set_object_pose(self, name: str, T: npt.ArrayLike) -> None:
+        """Move a free object's frame to ``T`` (at rest)."""
+        obj = self._object(name)
+        if obj.link >= 0:
+            raise ValueError(f"{name} is part of another body; set its joint instead")
+        set_body_frame(self.client, obj.body, T)
+        wake(self.client, obj, sleeping=self.hand.bound != name)
+
+    # -- control -------------------------------------------------------------------------
+    def set_joint_targets(self, q: npt.ArrayLike, mode: Mode | None = None) -> None:
+        """New joint targets for the 7 arm joints (in ``robot.joint_names`` order)."""
+        mode = self._mode(mode)
+        self.scene.arm.command(q, mode)
+        self.hand.follow(mode)
+
+    def reset_joints(self, q: npt.ArrayLike) -> None:
+        """Put the arm at ``q`` at once, whatever the mode."""
+        self.scene.arm.reset(q)
+        self.hand.follow("kinematic")
+
+    def step(self, n: int = 1) -> None:
+        """``n`` physics steps of ``time_step`` seconds."""
+        if n < 0:
+            raise ValueError(f"step count must be ≥ 0, got {n}")
+        arm = self.scene.arm
+        for _ in range(int(n)):
+            p.stepSimulation(physicsClientId=self.client)
+            if self.mode == "kinematic":
+                arm.enforce()
+            self.hand.follow(self.mode)
+
+    def joint_positions(self) -> Array:
+        return self.scene.arm.joint_positions()
+
+    def link_pose(self, name: str) -> Array:
+        """World pose of the robot's ``ee``, ``thumb`` or ``forefinger`` link frame."""
+        return self.scene.arm.link_pose(name)
+
+    def finger_positions(self) -> Array:
+        """The (thumb, forefinger) finger joint values (m)."""
+        return self.scene.arm.finger_positions()
+
+    def finger_opening(self) -> float:
+        """The distance between the fingers' inner faces (m): thumb + forefinger joints."""
+        return float(np.sum(self.scene.arm.finger_positions()))
+
+    def set_finger_opening(self, width: float, mode: Mode | None = None) -> None:
+        """Open or close the hand to ``width`` (m, 0 … ``MAX_OPENING``), both fingers alike."""
+        self.scene.arm.set_fingers(finger_positions(width), self._mode(mode))
+
+    def _mode(self, mode: Mode | None) -> Mode:
+        if mode is None:
+            return self.mode
+        if mode not in _MODES:
+            raise ValueError(f"mode must be 'kinematic' or 'dynamic', got {mode!r}")
+        return mode
+
+    # -- skills ----------------------------------------------------------------------------
+    @property
+    def bound(self) -> str | None:
+        """The name of the object the hand holds, if any."""
+        return self.hand.bound
+
+    def bind(self, name: str) -> Binding:
+        """Close the fingers on ``name`` and hold it (see :mod:`care_kb.sim.skills`)."""
+        self._object(name)
+        return self.hand.bind(name, self.mode)
+
+    def release(self) -> str | None:
+        """Let go and open the hand; the name of what was held (``None`` if nothing)."""
+        return self.hand.release(self.mode)
+
+    # -- back to the KB ----------------------------------------------------------------------
+    def poses(self) -> dict[str, Array]:
+        """Every simulated object's frame now, in the KB's convention."""
+        return {name: self.scene.object_frame(name) for name in sorted(self.scene.objects)}
+
+    def read_back(self, kb: KnowledgeBase | None = None) -> list[str]:
+        """Write the objects that moved (> 1e-6 m or rad) into the KB as one transaction;
+        the names written."""
+        kb = self.kb if kb is None else kb
+        changed: list[tuple[str, Array]] = []
+        for name, T in self.poses().items():
+            old = kb.pose(name)
+            if (np.linalg.norm(T[:3, 3] - old[:3, 3]) > MOVED_POSITION
+                    or rotation_angle(T, old) > MOVED_ANGLE):
+                changed.append((name, T))
+        if changed:
+            kb.set_poses(changed)
+        return [name for name, _ in changed]
+
+    # -- pictures ------------------------------------------------------------------------------
+    def camera(self) -> Camera:
+        """The user's seat beside the pedestal (see :mod:`care_kb.sim.camera`)."""
+        return user_seat(self.robot.base_pose)
+
+    def render(self, width: int = 640, height: int = 480, camera: Camera | None = None) -> Array:
+        return render(self.client, camera or self.camera(), width, height)
+
+    def snapshot(self, path: str | Path, width: int = 640, height: int = 480,
+                 camera: Camera | None = None) -> Path:
+        """Write a PNG of the scene from the user's seat (or ``camera``); its path."""
+        return write_png(path, self.render(width, height, camera))

@@ -1,0 +1,172 @@
+"""The simulated scene from the KB: a floor, every object's body, the robot on its pedestal.
+
+:func:`build_scene` creates, in one physics client, one body per simulated KB object (see
+:func:`care_kb.sim.objects.simulated_objects`; a drawer shares its night stand's body as a
+link on a prismatic joint), the robot from the shared URDF at the manipulator's KB base pose
+(``useFixedBase``), and a pedestal box from the floor up to that base. :class:`Scene` maps
+each KB name to its :class:`SimObject` (body id, link, joint).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from care_kb.errors import UserError
+from care_kb.geometry import make_pose
+from care_kb.kb import CARE, KnowledgeBase
+from care_kb.robot.model import RobotModel, load_robot
+from care_kb.sim._bullet import p
+from care_kb.sim.arm import SimArm
+from care_kb.sim.articulation import Articulation
+from care_kb.sim.bodies import body_frame, create_body, link_frame
+from care_kb.sim.objects import ObjectModel, plan_bodies
+from care_kb.sim.parts import BodySpec, Part
+
+Array = np.ndarray
+
+FLOOR_RGBA = (0.82, 0.82, 0.8, 1.0)
+PEDESTAL_RGBA = (0.35, 0.37, 0.4, 1.0)
+PEDESTAL_SIZE = (0.30, 0.30)
+"""Footprint (x, y) of the pedestal box under the robot's base."""
+JOINT_FRICTION = 5.0
+"""Force (N) / torque (N·m) holding a free drawer or door joint still: a little friction."""
+
+
+@dataclass(frozen=True)
+class SimObject:
+    """One KB object in the simulator."""
+
+    name: str
+    body: int
+    link: int
+    """-1 when the object is its body's base; else the link (= joint) index of the body."""
+    model: ObjectModel = field(repr=False)
+
+    @property
+    def articulation(self) -> Articulation | None:
+        return self.model.articulation
+
+    @property
+    def joint(self) -> int | None:
+        """The PyBullet joint index of a drawer's slide or a door's hinge."""
+        return self.link if self.model.articulation is not None else None
+
+    @property
+    def dynamic(self) -> bool:
+        return self.model.dynamic
+
+    @property
+    def grip(self) -> tuple[Part, ...]:
+        return self.model.grip
+
+
+@dataclass
+class Scene:
+    client: int
+    objects: dict[str, SimObject]
+    arm: SimArm
+    manipulator: str
+    floor: int
+    pedestal: int | None
+
+    def joint_value(self, name: str) -> float:
+        obj = self.objects[name]
+        if obj.joint is None:
+            raise ValueError(f"{name} has no joint")
+        return float(p.getJointState(obj.body, obj.joint, physicsClientId=self.client)[0])
+
+    def set_joint_value(self, name: str, q: float, hold: bool = False) -> float:
+        """Put a drawer's or door's joint at ``q`` (clamped to its limits), at rest. With
+        ``hold`` a strong motor keeps it there (a hand holds it); else a little friction."""
+        obj = self.objects[name]
+        art = obj.articulation
+        if art is None or obj.joint is None:
+            raise ValueError(f"{name} has no joint")
+        q = art.clamp(q)
+        p.resetJointState(obj.body, obj.joint, q, 0.0, physicsClientId=self.client)
+        if hold:
+            p.setJointMotorControl2(obj.body, obj.joint, p.POSITION_CONTROL, targetPosition=q,
+                                    force=1000.0, physicsClientId=self.client)
+        else:
+            p.setJointMotorControl2(obj.body, obj.joint, p.VELOCITY_CONTROL, targetVelocity=0.0,
+                                    force=JOINT_FRICTION, physicsClientId=self.client)
+        return q
+
+    def object_frame(self, name: str) -> Array:
+        """The object's KB frame as the simulator has it now (a drawer: its joint-displaced
+        frame; a door: its frame turned about the hinge)."""
+        obj = self.objects[name]
+        if obj.articulation is not None:
+            return obj.articulation.frame_at(self.joint_value(name))
+        if obj.link >= 0:
+            return link_frame(self.client, obj.body, obj.link)
+        return body_frame(self.client, obj.body)
+
+
+def manipulator_of(kb: KnowledgeBase, name: str | None = None) -> str:
+    arms = kb.instances(CARE.Manipulator)
+    if name is not None:
+        if name not in arms:
+            raise UserError(f"{name!r} is not a manipulator; expected one of: {', '.join(arms) or 'none'}")
+        return name
+    if not arms:
+        raise UserError("the world has no care:Manipulator instance to stand the robot at")
+    return arms[0]
+
+
+def build_scene(client: int, kb: KnowledgeBase, manipulator: str | None = None,
+                robot: RobotModel | None = None) -> Scene:
+    """Create the floor, every object, the pedestal and the robot in ``client``."""
+    arm_name = manipulator_of(kb, manipulator)
+    base = kb.pose(arm_name)
+    robot = (robot or load_robot()).with_base(base)
+    floor = create_body(client, BodySpec((Part.box((8.0, 8.0, 0.02), (0.0, 0.0, -0.01),
+                                                   FLOOR_RGBA),)), np.eye(4))
+    objects: dict[str, SimObject] = {}
+    for plan in plan_bodies(kb):
+        body = create_body(client, plan.spec, plan.pose)
+        for model in plan.objects:
+            objects[model.name] = SimObject(model.name, body, model.link, model)
+    pedestal = None
+    height = float(base[2, 3])
+    if height > 0.01:
+        size = (*PEDESTAL_SIZE, height)
+        pedestal = create_body(client, BodySpec((Part.box(size, (0.0, 0.0, height / 2),
+                                                          PEDESTAL_RGBA),)),
+                               make_pose(np.eye(3), (base[0, 3], base[1, 3], 0.0)))
+    arm = SimArm(client, robot)
+    if pedestal is not None:
+        p.setCollisionFilterPair(arm.body, pedestal, -1, -1, 0, physicsClientId=client)
+    scene = Scene(client, objects, arm, arm_name, floor, pedestal)
+    for obj in objects.values():
+        if obj.articulation is not None:
+            scene.set_joint_value(obj.name, obj.model.initial)
+    settle(client, objects.values())
+    return scene
+
+
+def settle(client: int, objects: Iterable[SimObject]) -> None:
+    """Let free objects sleep: one resting on something at its KB pose starts asleep, so it
+    stays exactly there (no solver creep: the contact solver turns a resting cylinder by
+    ~1e-4 rad/s) until something touches it; others fall until they come to rest."""
+    p.performCollisionDetection(physicsClientId=client)
+    for obj in objects:
+        if not obj.dynamic or obj.link >= 0:
+            continue
+        p.changeDynamics(obj.body, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
+                         physicsClientId=client)
+        if p.getContactPoints(bodyA=obj.body, physicsClientId=client):
+            p.changeDynamics(obj.body, -1, activationState=p.ACTIVATION_STATE_SLEEP,
+                             physicsClientId=client)
+
+
+def wake(client: int, obj: SimObject, sleeping: bool = True) -> None:
+    """Wake a free object; ``sleeping=False`` keeps it awake (while a hand holds it)."""
+    if not obj.dynamic or obj.link >= 0:
+        return
+    state = p.ACTIVATION_STATE_ENABLE_SLEEPING if sleeping else p.ACTIVATION_STATE_DISABLE_SLEEPING
+    p.changeDynamics(obj.body, -1, activationState=p.ACTIVATION_STATE_WAKE_UP | state,
+                     physicsClientId=client)

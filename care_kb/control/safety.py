@@ -1,0 +1,342 @@
+"""The safety layer between the command (after the shared-autonomy constraints) and the IK.
+
+Pure numpy. ``SafetyFilter.filter(twist, dt, now)`` turns whatever arrives — a twist, ``None``
+("no new command"), NaN, inf, a huge or jittery value — into a twist that respects the
+velocity and acceleration limits of ``SafetyLimits``:
+
+1. **Reject**: a command that is not 6 finite numbers, or whose linear (m/s) or angular
+   (rad/s) part has a norm above ``max_command_norm``, is rejected (event
+   ``rejected_command``) and the target becomes the zero twist (hold) until a valid command
+   arrives. A rejected command does not count as a command for the deadman.
+2. **Deadman**: ``None`` means no new command; the last accepted command is held (zero-order
+   hold, so a 20 Hz decoder can drive a 1 kHz loop) until ``deadman_timeout`` seconds have
+   passed since it arrived, then the target becomes zero (event ``deadman_hold``) until the
+   next valid command (event ``deadman_released``). Before the first command the filter
+   holds, without an event.
+3. **Velocity limit**: the target's linear and angular parts are scaled down (direction kept)
+   to ``max_linear_velocity`` / ``max_angular_velocity`` (event ``velocity_limited``).
+4. **Acceleration limit**: the change from the previous output is scaled down (direction of
+   the change kept) to ``max_*_acceleration · dt`` (event ``acceleration_limited``).
+
+A hold is therefore a *controlled* stop: the output ramps to zero at the acceleration limit
+(from full speed it takes ``max_linear_velocity / max_linear_acceleration`` seconds — 0.1 s
+and 1 cm with the defaults), so the guarantees "never over the velocity limit, never over the
+acceleration limit" hold for every input stream; from rest a rejected command produces no
+motion at all. Both limited parts are inside their balls, so step 4 never breaks step 3.
+
+Limiting events (``velocity_limited``, ``acceleration_limited``, ``workspace_clamped``) are
+reported on the step their condition begins, not on every step it persists; ``rejected_command``
+is reported for every rejected command. ``clamp_to_workspace(frame)`` keeps a commanded
+end-effector frame inside the workspace box; joint limits and singularity damping are the IK's
+(``care_kb.robot``); ``clamp_joint_step`` bounds per-step joint motion.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+Array = npt.NDArray[np.float64]
+
+
+# ---------------------------------------------------------------------------------------------
+# Events
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SafetyEvent:
+    """Something the safety layer did; ``to_dict()`` is JSON-serialisable (str, float, lists)."""
+
+    kind: str
+    t: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """The event as a plain dict (tuples become lists)."""
+        d = asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+@dataclass(frozen=True)
+class RejectedCommand(SafetyEvent):
+    """A command that was not 6 finite numbers, or was oversized; the filter holds."""
+
+    kind: str = field(default="rejected_command", init=False)
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class DeadmanHold(SafetyEvent):
+    """No command for longer than the deadman timeout; the filter holds."""
+
+    kind: str = field(default="deadman_hold", init=False)
+    silent_for: float = 0.0
+    timeout: float = 0.0
+
+
+@dataclass(frozen=True)
+class DeadmanReleased(SafetyEvent):
+    """A valid command arrived after a deadman hold."""
+
+    kind: str = field(default="deadman_released", init=False)
+
+
+@dataclass(frozen=True)
+class VelocityLimited(SafetyEvent):
+    """A command's linear or angular speed was scaled down to the limit."""
+
+    kind: str = field(default="velocity_limited", init=False)
+    part: str = "linear"
+    requested: float = 0.0
+    limit: float = 0.0
+
+
+@dataclass(frozen=True)
+class AccelerationLimited(SafetyEvent):
+    """A change of command was scaled down to the acceleration limit (changes in m/s or rad/s
+    within one step: ``allowed_change = max_acceleration · dt``)."""
+
+    kind: str = field(default="acceleration_limited", init=False)
+    part: str = "linear"
+    requested_change: float = 0.0
+    allowed_change: float = 0.0
+
+
+@dataclass(frozen=True)
+class WorkspaceClamped(SafetyEvent):
+    """A commanded frame outside the workspace box was moved back onto its boundary."""
+
+    kind: str = field(default="workspace_clamped", init=False)
+    requested: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    clamped: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Limits
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """The limits of the safety layer (SI units, world frame).
+
+    ``workspace`` is an axis-aligned box ``((xmin, ymin, zmin), (xmax, ymax, zmax))`` in the
+    world frame, or None for no box (the Session sets it for its scene and robot).
+    ``max_command_norm`` bounds what is *accepted*: a linear part above it (m/s) or an angular
+    part above it (rad/s) is treated as a device fault and rejected, while a command between
+    the velocity limit and this bound is scaled down to the limit.
+    """
+
+    max_linear_velocity: float = 0.20
+    max_angular_velocity: float = 1.0
+    max_linear_acceleration: float = 2.0
+    max_angular_acceleration: float = 5.0
+    workspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    deadman_timeout: float = 0.5
+    max_command_norm: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "max_linear_velocity",
+            "max_angular_velocity",
+            "max_linear_acceleration",
+            "max_angular_acceleration",
+            "deadman_timeout",
+            "max_command_norm",
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+                raise ValueError(f"SafetyLimits.{name}: expected a finite number > 0, got {value!r}")
+        if self.workspace is not None:
+            lo, hi = (np.asarray(b, dtype=float) for b in self.workspace)
+            if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(lo) & np.isfinite(hi)):
+                raise ValueError(
+                    f"SafetyLimits.workspace: expected ((xmin, ymin, zmin), (xmax, ymax, zmax)), "
+                    f"got {self.workspace!r}"
+                )
+            if np.any(lo > hi):
+                raise ValueError(f"SafetyLimits.workspace: min above max in {self.workspace!r}")
+
+
+def _scale_to(v: Array, limit: float) -> tuple[Array, float]:
+    """``v`` scaled down to norm ``limit`` if longer (direction kept), and its original norm."""
+    n = float(np.linalg.norm(v))
+    if n > limit:
+        return v * (limit / n), n
+    return v, n
+
+
+class SafetyFilter:
+    """The stateful per-step filter (one per control loop). See the module docstring."""
+
+    def __init__(self, limits: SafetyLimits | None = None) -> None:
+        self.limits = limits or SafetyLimits()
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to rest: zero output, no command yet (holding)."""
+        self._out = np.zeros(6)
+        self._target = np.zeros(6)
+        self._last_command_time: float | None = None
+        self._holding = True
+        self._deadman = False
+        self._active: set[str] = set()
+
+    @property
+    def output(self) -> Array:
+        """The last output twist (a copy)."""
+        return self._out.copy()
+
+    @property
+    def holding(self) -> bool:
+        """True while the target is the zero twist because of a rejection, the deadman, or no
+        command yet."""
+        return self._holding
+
+    def _edge(self, key: str, active: bool, event: SafetyEvent, events: list[SafetyEvent]) -> None:
+        """Report ``event`` when condition ``key`` becomes active; forget it when it ends."""
+        if active:
+            if key not in self._active:
+                self._active.add(key)
+                events.append(event)
+        else:
+            self._active.discard(key)
+
+    def _check(self, twist: npt.ArrayLike) -> tuple[Array | None, str]:
+        try:
+            u = np.asarray(twist, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            return None, f"not numeric ({exc})"
+        if u.shape != (6,):
+            return None, f"expected 6 numbers [vx, vy, vz, wx, wy, wz], got shape {u.shape}"
+        if not np.all(np.isfinite(u)):
+            bad = [i for i in range(6) if not math.isfinite(u[i])]
+            return None, f"non-finite value on axes {bad}"
+        lim = self.limits.max_command_norm
+        with np.errstate(over="ignore"):  # 1e300 has an infinite norm: oversized, rejected below
+            nv, nw = float(np.linalg.norm(u[:3])), float(np.linalg.norm(u[3:]))
+        if nv > lim:
+            return None, f"linear norm {nv:.6g} m/s above the accepted maximum {lim:g}"
+        if nw > lim:
+            return None, f"angular norm {nw:.6g} rad/s above the accepted maximum {lim:g}"
+        return u, ""
+
+    def filter(self, twist: npt.ArrayLike | None, dt: float, now: float) -> tuple[Array, list[SafetyEvent]]:
+        """The safe twist for a step of ``dt`` seconds at time ``now``, and what happened.
+
+        ``twist`` is the new command, or None when there is none. ``dt`` must be finite and
+        ``>= 0`` (``ValueError`` otherwise); with ``dt == 0`` the output cannot change.
+        """
+        if not (math.isfinite(dt) and dt >= 0.0):
+            raise ValueError(f"dt: expected a finite number >= 0, got {dt!r}")
+        lim = self.limits
+        events: list[SafetyEvent] = []
+
+        if twist is not None:
+            u, reason = self._check(twist)
+            if u is None:
+                events.append(RejectedCommand(t=now, reason=reason))
+                self._target = np.zeros(6)
+                self._holding = True
+            else:
+                if self._deadman:
+                    events.append(DeadmanReleased(t=now))
+                    self._deadman = False
+                self._last_command_time = now
+                self._holding = False
+                v, nv = _scale_to(u[:3], lim.max_linear_velocity)
+                w, nw = _scale_to(u[3:], lim.max_angular_velocity)
+                self._edge(
+                    "vel_lin", nv > lim.max_linear_velocity,
+                    VelocityLimited(t=now, part="linear", requested=nv, limit=lim.max_linear_velocity),
+                    events,
+                )  # fmt: skip
+                self._edge(
+                    "vel_ang", nw > lim.max_angular_velocity,
+                    VelocityLimited(t=now, part="angular", requested=nw, limit=lim.max_angular_velocity),
+                    events,
+                )  # fmt: skip
+                self._target = np.concatenate([v, w])
+        elif self._last_command_time is not None and not self._holding:
+            silent = now - self._last_command_time
+            if silent > lim.deadman_timeout:
+                self._target = np.zeros(6)
+                self._holding = True
+                self._deadman = True
+                events.append(DeadmanHold(t=now, silent_for=silent, timeout=lim.deadman_timeout))
+
+        delta = self._target - self._out
+        dv, ndv = _scale_to(delta[:3], lim.max_linear_acceleration * dt)
+        dw, ndw = _scale_to(delta[3:], lim.max_angular_acceleration * dt)
+        for key, part, n, allowed in (
+            ("acc_lin", "linear", ndv, lim.max_linear_acceleration * dt),
+            ("acc_ang", "angular", ndw, lim.max_angular_acceleration * dt),
+        ):
+            self._edge(
+                key, n > allowed,
+                AccelerationLimited(t=now, part=part, requested_change=n, allowed_change=allowed),
+                events,
+            )  # fmt: skip
+        out = self._out + np.concatenate([dv, dw])
+        # Rounding can leave a norm a few ulps over a limit; scale back so the guarantee is exact.
+        out[:3], _ = _scale_to(out[:3], lim.max_linear_velocity)
+        out[3:], _ = _scale_to(out[3:], lim.max_angular_velocity)
+        self._out = out
+        return out.copy(), events
+
+    def clamp_to_workspace(self, frame: npt.ArrayLike, now: float = 0.0) -> tuple[Array, list[SafetyEvent]]:
+        """``frame`` (4×4, world) with its position clamped into the workspace box.
+
+        The rotation is kept. Without a box the frame is returned unchanged (a copy).
+        ``ValueError`` for a frame that is not a finite 4×4 matrix.
+        """
+        T = np.array(frame, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ValueError(f"frame: expected a finite 4x4 homogeneous matrix, got shape {T.shape}")
+        events: list[SafetyEvent] = []
+        if self.limits.workspace is None:
+            return T, events
+        lo, hi = (np.asarray(b, dtype=float) for b in self.limits.workspace)
+        p = T[:3, 3].copy()
+        q = np.clip(p, lo, hi)
+        outside = bool(np.any(q != p))
+        self._edge(
+            "workspace", outside,
+            WorkspaceClamped(
+                t=now, requested=(float(p[0]), float(p[1]), float(p[2])),
+                clamped=(float(q[0]), float(q[1]), float(q[2])),
+            ),
+            events,
+        )  # fmt: skip
+        T[:3, 3] = q
+        return T, events
+
+
+def clamp_joint_step(q_now: npt.ArrayLike, q_target: npt.ArrayLike, max_step: float | npt.ArrayLike) -> Array:
+    """``q_target`` moved towards ``q_now`` so no joint moves more than ``max_step`` (rad).
+
+    The whole step is scaled by one factor, so the joint-space direction is kept.
+    ``max_step`` is a scalar or one value per joint (each ``> 0``). A non-finite target
+    returns ``q_now`` (hold). ``ValueError`` on mismatched shapes or a bad ``max_step``.
+    """
+    q0 = np.asarray(q_now, dtype=float).reshape(-1)
+    q1 = np.asarray(q_target, dtype=float).reshape(-1)
+    if q0.shape != q1.shape:
+        raise ValueError(f"q_target: expected shape {q0.shape} like q_now, got {q1.shape}")
+    m = np.broadcast_to(np.asarray(max_step, dtype=float), q0.shape)
+    if not np.all(np.isfinite(m) & (m > 0.0)):
+        raise ValueError(f"max_step: expected finite values > 0, got {max_step!r}")
+    if not np.all(np.isfinite(q0)):
+        raise ValueError("q_now: expected finite joint values")
+    if not np.all(np.isfinite(q1)):
+        return q0.copy()
+    step = q1 - q0
+    ratio = float(np.max(np.abs(step) / m)) if step.size else 0.0
+    if ratio <= 1.0:
+        return q1.copy()
+    out: Array = q0 + step / ratio
+    return out

@@ -1,0 +1,328 @@
+"""A scripted operator: a simulated person with a low-DoF, noisy interface.
+
+It works through a list of **sub-goals** (go to the bottle, lift it, go over the bowl, …),
+commanding a velocity towards the current one the way a careful person with a 3-DoF device
+would: it slows down near the target, its direction wanders (temporally correlated noise, like a
+hand on a SpaceMouse or a decoded BCI signal), it reacts to what it *saw* a moment ago (reaction
+delay), and now and then it makes a wrong move. It only sees what a person would see — the
+``Observation`` (object poses, the hand's position) handed to ``observe()`` or returned by the
+``observe`` callable — never the controller's internals (activity, phase, constraints).
+
+A sub-goal's target is a position (3-vector), a 4×4 pose (its rotation is followed only when
+the DoF mask enables rotations and the observation carries ``ee_pose``), or a callable
+``f(observation) -> position | pose`` evaluated on every step (e.g. "5 cm above the bottle":
+``lambda o: o.position_of("bottle") + [0, 0, 0.05]``), or once when the sub-goal starts if
+``latch=True`` (e.g. "10 cm above where I am now").
+
+Deterministic: the same seed, sub-goals and sequence of ``observe``/``read`` calls give the same
+commands. Defaults are chosen for a careful person with a translation-only (3-DoF) interface,
+the setting of the thesis experiments (5.3).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from care_kb.errors import UserError
+
+from .base import DofMask, InputDevice, Observation, Twist
+
+Target = npt.ArrayLike | Callable[[Observation], npt.ArrayLike]
+
+
+@dataclass
+class SubGoal:
+    """One step of the operator's plan.
+
+    * ``target`` — where to go: a position ``(3,)``, a pose ``(4, 4)``, or a callable of the
+      observation returning either.
+    * ``tolerance`` — reached when the hand is within this distance (m) of the target
+      position (and, with rotations enabled, within ``angle_tolerance`` of its rotation).
+    * ``dwell`` — seconds the person stays still inside the tolerance before moving on (they
+      check they are there; also lets a grasp or release happen).
+    * ``latch`` — evaluate a callable target once, when the sub-goal starts.
+    * ``done`` — optional predicate on the observation that completes the sub-goal instead of
+      the position test (e.g. "the bottle is tilted"), the target still giving the direction.
+    * ``timeout`` — give up after this many seconds and move on (recorded as ``"timeout"``).
+    * ``label`` — a name for reports.
+    """
+
+    target: Target
+    tolerance: float = 0.01
+    dwell: float = 0.3
+    latch: bool = False
+    done: Callable[[Observation], bool] | None = None
+    timeout: float | None = None
+    label: str = ""
+
+
+@dataclass
+class SubGoalRecord:
+    """What happened to one sub-goal: ``status`` is ``reached``, ``done`` or ``timeout``."""
+
+    index: int
+    label: str
+    started: float
+    ended: float
+    status: str
+
+
+@dataclass
+class OperatorParams:
+    """Behaviour of the simulated person (defaults: careful, 3-DoF interface).
+
+    * ``max_speed`` 0.08 m/s — speed limit of the hand command (a careful person keeps well
+      under the safety layer's 0.2 m/s).
+    * ``gain`` 1.5 1/s — speed ``= gain · distance`` near the target (slows down from ~5 cm).
+    * ``min_speed`` 0.01 m/s — does not creep slower than this while not yet arrived.
+    * ``max_angular_speed`` 0.3 rad/s, ``angular_gain`` 1.5 1/s, ``angle_tolerance``
+      0.05 rad — the same for rotations (used only when the DoF mask enables them).
+    * ``direction_noise`` 0.25 — standard deviation of the direction error, relative to the
+      unit direction (≈ 14° of wander); 0 for a perfect operator.
+    * ``noise_tau`` 0.5 s — correlation time of that error (an Ornstein–Uhlenbeck process:
+      slow wander, not white jitter).
+    * ``reaction_delay`` 0.25 s — commands follow the observation from this long ago.
+    * ``wrong_move_rate`` 0.05 /s — chance per second of starting a wrong move (one every
+      20 s on average); 0 for none.
+    * ``wrong_move_duration`` 0.3 s, ``wrong_move_speed`` 0.5 — a wrong move goes in a
+      random direction at this fraction of ``max_speed``, for this long.
+    * ``arrive_hysteresis`` 1.5 — once arrived, the person only corrects again when the
+      hand is more than this many tolerances away.
+    """
+
+    max_speed: float = 0.08
+    gain: float = 1.5
+    min_speed: float = 0.01
+    max_angular_speed: float = 0.3
+    angular_gain: float = 1.5
+    angle_tolerance: float = 0.05
+    direction_noise: float = 0.25
+    noise_tau: float = 0.5
+    reaction_delay: float = 0.25
+    wrong_move_rate: float = 0.05
+    wrong_move_duration: float = 0.3
+    wrong_move_speed: float = 0.5
+    arrive_hysteresis: float = 1.5
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not (math.isfinite(value) and value >= 0.0):
+                raise UserError(f"scripted operator: {name} expected a finite number >= 0, got {value}")
+        if self.max_speed <= 0.0 or self.noise_tau <= 0.0:
+            raise UserError("scripted operator: max_speed and noise_tau must be > 0")
+
+
+def _rotation_vector(R: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """The axis·angle vector of rotation matrix ``R`` (angle in [0, π])."""
+    c = max(-1.0, min(1.0, 0.5 * (float(np.trace(R)) - 1.0)))
+    angle = math.acos(c)
+    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    s = float(np.linalg.norm(axis))
+    if angle < 1e-9:
+        return np.zeros(3)
+    if s < 1e-9:  # angle ≈ π: axis from the symmetric part
+        M = 0.5 * (R + np.eye(3))
+        k = int(np.argmax(np.diag(M)))
+        a = M[:, k] / math.sqrt(max(M[k, k], 1e-12))
+        return a / np.linalg.norm(a) * angle
+    result: npt.NDArray[np.float64] = axis / s * angle
+    return result
+
+
+class ScriptedOperator(InputDevice):
+    """A goal-directed, noisy, low-DoF simulated operator (see the module docstring).
+
+    ``subgoals`` — ``SubGoal`` objects, or bare targets (positions, poses, callables) taken
+    with the default tolerances. ``observe`` — optional callable ``f(now) -> Observation``
+    polled on every ``read``; otherwise the control loop calls ``observe(observation, now)``.
+    ``seed`` seeds the operator's own ``numpy.random.Generator``. Until an observation at
+    least ``reaction_delay`` old exists, and after the last sub-goal, it commands zero.
+    """
+
+    name = "scripted"
+
+    def __init__(
+        self,
+        subgoals: Sequence[SubGoal | Target] = (),
+        *,
+        observe: Callable[[float], Observation] | None = None,
+        seed: int = 0,
+        params: OperatorParams | None = None,
+        dof: str | DofMask = "xyz",
+        scale_linear: float = 1.0,
+        scale_angular: float = 1.0,
+        deadband: float = 0.0,
+        **param_overrides: float,
+    ) -> None:
+        super().__init__(dof=dof, scale_linear=scale_linear, scale_angular=scale_angular, deadband=deadband)
+        base = params or OperatorParams()
+        unknown = set(param_overrides) - set(vars(base))
+        if unknown:
+            raise UserError(
+                f"scripted operator: unknown parameter(s) {sorted(unknown)}; "
+                f"expected among {sorted(vars(base))}"
+            )
+        self.params = OperatorParams(**{**vars(base), **param_overrides})
+        self.subgoals: list[SubGoal] = [g if isinstance(g, SubGoal) else SubGoal(g) for g in subgoals]
+        self.seed = seed
+        self._rng = np.random.default_rng(seed)
+        self._poll = observe
+        self._seen: deque[tuple[float, Observation]] = deque()
+        self._index = 0
+        self._started: float | None = None
+        self._latched: npt.NDArray[np.float64] | None = None
+        self._inside_since: float | None = None
+        self._arrived = False
+        self._noise = np.zeros(6)
+        self._last_now: float | None = None
+        self._wrong_until = -math.inf
+        self._wrong_dir = np.zeros(6)
+        self.history: list[SubGoalRecord] = []
+
+    # -- what the person sees ------------------------------------------------------------------
+
+    def observe(self, observation: Observation, now: float) -> None:
+        """Record what the person sees at ``now``; it acts on it ``reaction_delay`` later."""
+        self._seen.append((now, observation))
+
+    def _perceived(self, now: float) -> Observation | None:
+        """The newest observation at least ``reaction_delay`` old (older ones are dropped)."""
+        horizon = now - self.params.reaction_delay + 1e-12
+        while len(self._seen) > 1 and self._seen[1][0] <= horizon:
+            self._seen.popleft()
+        if self._seen and self._seen[0][0] <= horizon:
+            return self._seen[0][1]
+        return None
+
+    # -- progress --------------------------------------------------------------------------------
+
+    @property
+    def current(self) -> SubGoal | None:
+        """The sub-goal being worked on, or None when all are done."""
+        return self.subgoals[self._index] if self._index < len(self.subgoals) else None
+
+    @property
+    def current_index(self) -> int:
+        """Index of the current sub-goal (``len(subgoals)`` when finished)."""
+        return self._index
+
+    @property
+    def finished(self) -> bool:
+        return self._index >= len(self.subgoals)
+
+    def _advance(self, now: float, status: str) -> None:
+        goal = self.subgoals[self._index]
+        self.history.append(
+            SubGoalRecord(
+                self._index, goal.label, self._started if self._started is not None else now, now, status
+            )
+        )
+        self._index += 1
+        self._started = None
+        self._latched = None
+        self._inside_since = None
+        self._arrived = False
+
+    def _target_of(self, goal: SubGoal, obs: Observation) -> npt.NDArray[np.float64]:
+        if callable(goal.target):
+            if goal.latch and self._latched is not None:
+                return self._latched
+            value = np.asarray(goal.target(obs), dtype=float)
+            if goal.latch:
+                self._latched = value
+        else:
+            value = np.asarray(goal.target, dtype=float)
+        if value.shape not in ((3,), (4, 4)):
+            raise UserError(
+                f"scripted operator: sub-goal {goal.label or self._index} target has shape {value.shape}; "
+                "expected a position (3,) or a pose (4, 4)"
+            )
+        return value
+
+    # -- the command -----------------------------------------------------------------------------
+
+    def _read_raw(self, now: float) -> Twist:
+        p = self.params
+        if self._poll is not None:
+            self.observe(self._poll(now), now)
+        dt = 0.0 if self._last_now is None else max(0.0, now - self._last_now)
+        self._last_now = now
+        mask = self.dof.vector
+        # The direction error evolves every step (an exact OU update), whatever the branch.
+        if p.direction_noise > 0.0:
+            a = math.exp(-dt / p.noise_tau)
+            kick = p.direction_noise * math.sqrt(1.0 - a * a) * self._rng.standard_normal(6)
+            self._noise = a * self._noise + kick
+        p_wrong = 1.0 - math.exp(-p.wrong_move_rate * dt)
+        wrong_starts = p.wrong_move_rate > 0.0 and self._rng.random() < p_wrong
+
+        obs = self._perceived(now)
+        goal = self.current
+        if obs is None or goal is None:
+            return np.zeros(6)
+        if self._started is None:
+            self._started = now
+        if goal.timeout is not None and now - self._started > goal.timeout:
+            self._advance(now, "timeout")
+            return np.zeros(6)
+
+        if wrong_starts and now >= self._wrong_until:
+            d = self._rng.standard_normal(6) * mask
+            n = float(np.linalg.norm(d))
+            if n > 1e-12:
+                self._wrong_dir = d / n
+                self._wrong_until = now + p.wrong_move_duration
+        if now < self._wrong_until:
+            out = self._wrong_dir * (p.wrong_move_speed * p.max_speed)
+            out[3:] *= p.max_angular_speed / p.max_speed
+            return out
+
+        target = self._target_of(goal, obs)
+        ee = np.asarray(obs.ee_position, dtype=float)
+        err_p = (target[:3, 3] if target.shape == (4, 4) else target) - ee
+        err_p = err_p * mask[:3]
+        err_r = np.zeros(3)
+        use_rot = target.shape == (4, 4) and not self.dof.translation_only and obs.ee_pose is not None
+        if use_rot:
+            R_ee = np.asarray(obs.ee_pose, dtype=float)[:3, :3]
+            err_r = _rotation_vector(target[:3, :3] @ R_ee.T) * mask[3:]
+        dist, ang = float(np.linalg.norm(err_p)), float(np.linalg.norm(err_r))
+
+        if goal.done is not None:
+            if goal.done(obs):
+                self._advance(now, "done")
+                return np.zeros(6)
+            inside = False
+        else:
+            slack = p.arrive_hysteresis if self._arrived else 1.0
+            inside = dist <= goal.tolerance * slack and (not use_rot or ang <= p.angle_tolerance * slack)
+        if inside:
+            self._arrived = True
+            if self._inside_since is None:
+                self._inside_since = now
+            if now - self._inside_since >= goal.dwell:
+                self._advance(now, "reached")
+            return np.zeros(6)
+        self._arrived = False
+        self._inside_since = None
+
+        out = np.zeros(6)
+        if dist > 1e-12 and (goal.done is not None or dist > goal.tolerance):
+            speed = min(p.max_speed, max(p.min_speed, p.gain * dist))
+            direction = err_p / dist + self._noise[:3] * mask[:3]
+            n = float(np.linalg.norm(direction))
+            if n > 1e-12:
+                out[:3] = direction / n * speed
+        if use_rot and ang > p.angle_tolerance:
+            speed = min(p.max_angular_speed, p.angular_gain * ang)
+            direction = err_r / ang + self._noise[3:] * mask[3:]
+            n = float(np.linalg.norm(direction))
+            if n > 1e-12:
+                out[3:] = direction / n * speed
+        return out

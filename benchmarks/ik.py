@@ -15,6 +15,8 @@ Its null-space variant (``lowerLimits``/``upperLimits``/``jointRanges``/``restPo
 near 3e-4 m and solves nothing at 1e-5, so the main baseline is the variant without limits
 (its results outside the limits count as failures); the null-space variant is reported as
 ``baseline_limits_*``.
+Times are wall-clock (``*_ms``); ``cpu_mean_ms`` is this thread's CPU time per solve, which
+a loaded machine does not inflate (the IK budget is counted in it too).
 Reference (TRAC-IK README, iiwa 14): TRAC-IK 99.84 % at 0.31 ms, KDL 37.64 % at 3.38 ms.
 
     python benchmarks/ik.py [--quick] [--json] [--n N] [--seed S]
@@ -108,11 +110,12 @@ class PyBulletIK:
 def run_case(name: str, kin: Kinematics, targets: list[np.ndarray], seeds: list[np.ndarray | None],
              ours: Callable[[np.ndarray, np.ndarray | None], np.ndarray], baseline: PyBulletIK,
              seed: int) -> dict[str, object]:
-    times, ok = [], 0
+    times, cpu, ok = [], [], 0
     for target, q0 in zip(targets, seeds, strict=True):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         q = ours(target, q0)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
         ok += solved(kin, q, target)
     mid = kin.robot.mid
     b_ok, b_times, l_ok, l_times = 0, [], 0, []
@@ -133,6 +136,7 @@ def run_case(name: str, kin: Kinematics, targets: list[np.ndarray], seeds: list[
         "solve_rate": round(ok / n, 5),
         "mean_ms": round(mean, 4), "median_ms": round(statistics.median(ms), 4),
         "p99_ms": round(ms[min(n - 1, int(0.99 * n))], 4),
+        "cpu_mean_ms": round(statistics.fmean(cpu) * 1e3, 4),
         "baseline": "pybullet_calculateInverseKinematics",
         "baseline_solve_rate": round(b_ok / n, 5),
         "baseline_mean_ms": round(b_mean, 4),

@@ -123,5 +123,10 @@ def test_finger_frames_move_with_opening(kin: Kinematics) -> None:
 def test_fk_refuses_bad_input(kin: Kinematics) -> None:
     with pytest.raises(ValueError, match="expected 7"):
         kin.fk([0.0, 0.0])
+    with pytest.raises(ValueError, match="finite"):
+        kin.fk([0.0] * 6 + [float("inf")])
+    beyond = np.zeros(7)
+    beyond[3] = kin.robot.upper[3] + 1e-4  # a simulator's overshoot: FK is still defined
+    assert np.all(np.isfinite(kin.fk(beyond)))
     with pytest.raises(ValueError, match="unknown frame"):
         kin.frames(np.zeros(7), frames=("nose",))

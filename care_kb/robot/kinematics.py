@@ -65,7 +65,7 @@ class Kinematics:
     def fk(self, q: np.ndarray | Sequence[float], frame: str = EE_FRAME,
            opening: float | Sequence[float] = 0.0, *, in_base: bool = False) -> np.ndarray:
         """Pose of ``frame`` (``ee``, ``thumb``, ``forefinger`` or any URDF link)."""
-        qa = self.robot.check_q(q)
+        qa = self.robot.check_q(q, limits=False)
         if frame == EE_FRAME:
             pin.forwardKinematics(self.robot.arm, self._arm_data, qa)
             pose = pin.updateFramePlacement(self.robot.arm, self._arm_data, self.robot.ee_id_arm)
@@ -77,7 +77,7 @@ class Kinematics:
                ) -> dict[str, np.ndarray]:
         """Poses of several frames for one configuration and hand opening."""
         full = self.robot.full
-        qa = self.robot.check_q(q)
+        qa = self.robot.check_q(q, limits=False)
         self._q_full[self.robot.arm_idx_q] = qa
         self._q_full[self.robot.finger_idx_q] = finger_positions(opening)
         pin.forwardKinematics(full, self._full_data, self._q_full)
@@ -101,7 +101,7 @@ class Kinematics:
                  ) -> np.ndarray:
         """6×7 Jacobian [linear; angular] of ``frame`` w.r.t. the arm joints: ``world`` = at
         the frame's origin with world-aligned axes, ``local`` = in the frame's own axes."""
-        qa = self.robot.check_q(q)
+        qa = self.robot.check_q(q, limits=False)
         ref = pin.LOCAL if reference == "local" else pin.LOCAL_WORLD_ALIGNED
         if reference not in ("world", "local"):
             raise ValueError(f"reference must be 'world' or 'local', got {reference!r}")

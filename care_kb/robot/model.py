@@ -147,14 +147,18 @@ class RobotModel:
         return bool(q.shape == (self.nq,) and np.all(np.isfinite(q))
                     and np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))
 
-    def check_q(self, q: Vector) -> np.ndarray:
+    def check_q(self, q: Vector, limits: bool = True) -> np.ndarray:
         """``q`` as a float array; ValueError naming the joint when it is the wrong length,
-        not finite or outside the limits."""
+        not finite or (with ``limits``) outside the limits. Kinematics passes
+        ``limits=False``: FK is defined everywhere, and a simulator's read-back may overshoot
+        a limit slightly."""
         arr = np.asarray(q, dtype=float).reshape(-1)
         if arr.shape != (self.nq,):
             raise ValueError(f"expected {self.nq} joint values, got {arr.size}")
         for name, v, lo, hi in zip(self.joint_names, arr, self.lower, self.upper, strict=True):
-            if not np.isfinite(v) or v < lo - 1e-12 or v > hi + 1e-12:
+            if not np.isfinite(v):
+                raise ValueError(f"joint {name} = {v} is not a finite number")
+            if limits and (v < lo - 1e-12 or v > hi + 1e-12):
                 raise ValueError(f"joint {name} = {v} is outside its limits [{lo:.4f}, {hi:.4f}]")
         return arr
 

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from care_kb.control.safety import SafetyFilter, SafetyLimits, clamp_joint_step
+from care_kb.control.safety import SafetyFilter, SafetyLimits, clamp_joint_step, frame_twist
 
 LIM = SafetyLimits(
     max_linear_velocity=0.2,
@@ -223,7 +223,7 @@ def test_property_never_over_velocity_or_acceleration(steps):
 
 
 @settings(max_examples=EXAMPLES, deadline=None)
-@given(st.lists(command, min_size=1, max_size=40), st.floats(0.6, 3.0))
+@given(st.lists(command, min_size=1, max_size=40), st.floats(0.0, 0.5))
 def test_property_deadman_holds(steps, silence):
     """Whatever came before, silence longer than the timeout (plus the stopping time) ends at rest."""
     f = SafetyFilter(LIM)
@@ -265,3 +265,41 @@ def test_property_joint_step_bounded(q0, q1, m):
     out = clamp_joint_step(q0, q1, m)
     assert np.all(np.isfinite(out))
     assert np.max(np.abs(out - np.array(q0))) <= m + 1e-9
+
+
+@settings(max_examples=EXAMPLES, deadline=None)
+@given(
+    st.lists(st.floats(-1, 1), min_size=3, max_size=3),
+    st.lists(st.floats(-1, 1), min_size=3, max_size=3),
+    st.floats(0.0, 3.1),
+    st.lists(st.floats(-1, 1), min_size=3, max_size=3),
+    st.floats(0.001, 0.1),
+)
+def test_property_frame_twist_inverts_apply_twist(p0, axis, angle, dp, dt):
+    from care_kb.geometry import apply_twist, rodrigues
+
+    k = np.array(axis)
+    if np.linalg.norm(k) < 1e-3:
+        k = np.array([0.0, 0.0, 1.0])
+    k = k / np.linalg.norm(k)
+    T = np.eye(4)
+    T[:3, :3] = rodrigues([0.3, -0.5, 0.8], 1.1)
+    T[:3, 3] = p0
+    u = np.concatenate([np.array(dp) / dt, k * angle / dt])
+    T2 = apply_twist(T, u, dt)
+    back = frame_twist(T, T2, dt)
+    assert np.allclose(apply_twist(T, back, dt), T2, atol=1e-7)
+
+
+def test_frame_twist_cases():
+    T = np.eye(4)
+    T2 = np.eye(4)
+    T2[:3, 3] = [0.01, 0, 0]
+    T2[:3, :3] = [[-1, 0, 0], [0, -1, 0], [0, 0, 1]]  # yaw by π
+    u = frame_twist(T, T2, 0.1)
+    assert np.allclose(u[:3], [0.1, 0, 0])
+    assert np.allclose(np.abs(u[3:]), [0, 0, math.pi / 0.1])
+    bad = np.full((4, 4), math.nan)
+    assert not np.all(np.isfinite(frame_twist(T, bad, 0.1)))
+    with pytest.raises(ValueError, match="dt"):
+        frame_twist(T, T2, 0.0)

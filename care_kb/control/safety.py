@@ -29,6 +29,11 @@ reported on the step their condition begins, not on every step it persists; ``re
 is reported for every rejected command. ``clamp_to_workspace(frame)`` keeps a commanded
 end-effector frame inside the workspace box; joint limits and singularity damping are the IK's
 (``care_kb.robot``); ``clamp_joint_step`` bounds per-step joint motion.
+
+Where the command is a *frame* (after the activity constraints, DESIGN.md's hot path), the
+twist that moves ``e`` to ``e''`` in one step is ``frame_twist(e, e'', dt)`` — the inverse of
+``care_kb.geometry.apply_twist`` — so ``apply_twist(e, filter(frame_twist(e, e'', dt), …)[0],
+dt)`` is the safe frame.
 """
 
 from __future__ import annotations
@@ -314,6 +319,49 @@ class SafetyFilter:
         )  # fmt: skip
         T[:3, 3] = q
         return T, events
+
+
+def frame_twist(T_from: npt.ArrayLike, T_to: npt.ArrayLike, dt: float) -> Array:
+    """The world-frame twist that takes pose ``T_from`` to ``T_to`` in ``dt`` seconds.
+
+    The inverse of ``care_kb.geometry.apply_twist``: ``v = Δp / dt`` and ``ω = θ·k / dt`` for
+    the rotation ``R_to · R_fromᵀ = Rot(k, θ)``, θ in [0, π]. ``ValueError`` for ``dt <= 0``;
+    non-finite poses give a non-finite twist (which the filter rejects).
+    """
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt: expected a finite number > 0, got {dt!r}")
+    A = np.asarray(T_from, dtype=float)
+    B = np.asarray(T_to, dtype=float)
+    if A.shape != (4, 4) or B.shape != (4, 4):
+        raise ValueError(f"frame_twist: expected two 4x4 poses, got shapes {A.shape} and {B.shape}")
+    out = np.empty(6)
+    out[:3] = (B[:3, 3] - A[:3, 3]) / dt
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        out[3:] = math.nan
+        return out
+    R = B[:3, :3] @ A[:3, :3].T
+    out[3:] = _rotation_vector(R) / dt
+    return out
+
+
+def _rotation_vector(R: Array) -> Array:
+    """Axis·angle of rotation matrix ``R`` (angle in [0, π])."""
+    c = max(-1.0, min(1.0, 0.5 * (float(np.trace(R)) - 1.0)))
+    angle = math.acos(c)
+    if angle < 1e-12:
+        return np.zeros(3)
+    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    s = float(np.linalg.norm(axis))
+    if angle > math.pi - 1e-6 or s < 1e-9:  # near π the antisymmetric part vanishes
+        M = 0.5 * (R + np.eye(3))
+        k = int(np.argmax(np.diag(M)))
+        a = M[:, k] / math.sqrt(max(float(M[k, k]), 1e-300))
+        a = a / np.linalg.norm(a)
+        if s > 1e-12 and float(np.dot(a, axis)) < 0.0:
+            a = -a
+        result: Array = a * angle
+        return result
+    return axis / s * angle
 
 
 def clamp_joint_step(q_now: npt.ArrayLike, q_target: npt.ArrayLike, max_step: float | npt.ArrayLike) -> Array:

@@ -303,3 +303,15 @@ def test_frame_twist_cases():
     assert not np.all(np.isfinite(frame_twist(T, bad, 0.1)))
     with pytest.raises(ValueError, match="dt"):
         frame_twist(T, T2, 0.0)
+
+
+def test_hold_by_the_caller_stops_and_ramps_up_from_rest():
+    f = SafetyFilter(LIM)
+    run(f, [np.array([0.2, 0, 0, 0, 0, 0])] * 20)
+    ev = f.hold(0.25, "ik_failure")
+    assert ev.to_dict() == {"kind": "hold", "t": 0.25, "reason": "ik_failure"}
+    assert f.holding and np.all(f.output == 0.0)
+    out, _ = f.filter(None, 0.01, 0.26)
+    assert np.all(out == 0.0)  # holds without a new command
+    out, _ = f.filter([0.2, 0, 0, 0, 0, 0], 0.01, 0.27)
+    assert out[0] == pytest.approx(0.02)

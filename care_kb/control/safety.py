@@ -28,7 +28,8 @@ Limiting events (``velocity_limited``, ``acceleration_limited``, ``workspace_cla
 reported on the step their condition begins, not on every step it persists; ``rejected_command``
 is reported for every rejected command. ``clamp_to_workspace(frame)`` keeps a commanded
 end-effector frame inside the workspace box; joint limits and singularity damping are the IK's
-(``care_kb.robot``); ``clamp_joint_step`` bounds per-step joint motion.
+(``care_kb.robot``); ``clamp_joint_step`` bounds per-step joint motion, and ``hold(now,
+reason)`` records a stop the caller made (e.g. the IK failed and the joints were kept).
 
 Where the command is a *frame* (after the activity constraints, DESIGN.md's hot path), the
 twist that moves ``e`` to ``e''`` in one step is ``frame_twist(e, e'', dt)`` — the inverse of
@@ -88,6 +89,14 @@ class DeadmanReleased(SafetyEvent):
     """A valid command arrived after a deadman hold."""
 
     kind: str = field(default="deadman_released", init=False)
+
+
+@dataclass(frozen=True)
+class Held(SafetyEvent):
+    """The caller stopped the arm (e.g. the IK failed: the joints were not moved)."""
+
+    kind: str = field(default="hold", init=False)
+    reason: str = ""
 
 
 @dataclass(frozen=True)
@@ -292,6 +301,15 @@ class SafetyFilter:
         out[3:], _ = _scale_to(out[3:], lim.max_angular_velocity)
         self._out = out
         return out.copy(), events
+
+    def hold(self, now: float, reason: str) -> SafetyEvent:
+        """Record that the arm was stopped by the caller (``reason``, e.g. ``"ik_failure"``):
+        the output becomes zero at once (the arm did not move, so the next command ramps up
+        from rest) and the filter holds until the next valid command. Returns the event."""
+        self._out = np.zeros(6)
+        self._target = np.zeros(6)
+        self._holding = True
+        return Held(t=now, reason=reason)
 
     def clamp_to_workspace(self, frame: npt.ArrayLike, now: float = 0.0) -> tuple[Array, list[SafetyEvent]]:
         """``frame`` (4×4, world) with its position clamped into the workspace box.

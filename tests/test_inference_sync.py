@@ -184,7 +184,10 @@ def test_a_fact_change_moves_only_that_facts_edges():
     kb = KnowledgeBase.from_scene("two_cups")
     with IntentionEngine(kb) as engine:
         before = {e.key: e.enabled for e in engine.graph.edges()}
-        kb.update("DELETE DATA { world:bottle care:opened true } ; INSERT DATA { world:bottle care:opened false }")
+        kb.update(
+            "DELETE DATA { world:bottle care:opened true } ; "
+            "INSERT DATA { world:bottle care:opened false }"
+        )
         after = {e.key: e.enabled for e in engine.graph.edges()}
         flipped = {k for k in before if before[k] != after[k]}
         opened = Condition(Fact("opened", ("bottle",)))

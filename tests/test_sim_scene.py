@@ -233,3 +233,36 @@ def test_the_default_client_is_left_alone() -> None:
 def test_unknown_objects_are_named() -> None:
     with Executor(KnowledgeBase.from_scene("pouring")) as sim, pytest.raises(ValueError, match="cup"):
         sim.body_id("cup")
+
+
+SMALL_WORLD = """
+@prefix care: <https://care-kb.org/ontology#> .
+@prefix : <https://care-kb.org/world#> .
+:robot_arm a care:Manipulator ; care:pose [ a care:Pose ; care:x 0.0 ; care:y 0.0 ; care:z 0.60 ] ;
+    care:free true .
+:shelf a care:Shelf ; care:pose [ a care:Pose ; care:x 0.5 ; care:y 0.2 ; care:z 0.9 ] .
+:tray a care:Tray ; care:pose [ a care:Pose ; care:x 0.6 ; care:y -0.3 ; care:z 0.0 ] .
+:sponge a care:Sponge ; care:pose [ a care:Pose ; care:x 0.6 ; care:y -0.3 ; care:z 0.02 ;
+    care:qx 0 ; care:qy 0 ; care:qz 0.3826834 ; care:qw 0.9238795 ] ; care:on :tray .
+"""
+
+
+def test_plain_boxes_corner_or_bottom_centre(tmp_path) -> None:
+    path = tmp_path / "small.ttl"
+    path.write_text(SMALL_WORLD, encoding="utf-8")
+    kb = KnowledgeBase.from_file(path)
+    with Executor(kb) as sim:
+        lo, hi = aabb(sim, "shelf")  # corner frame: the box in +x +y +z
+        assert np.allclose(lo, [0.5, 0.2, 0.9], atol=1e-3)
+        assert np.allclose(hi, [0.8, 1.0, 0.92], atol=1e-3)
+        lo, hi = aabb(sim, "tray")  # bottom centre
+        assert np.allclose(lo, [0.45, -0.5, 0.0], atol=1e-3)
+        assert np.allclose(hi, [0.75, -0.1, 0.02], atol=1e-3)
+        # the sponge, turned 45° about z, lies on the tray
+        lo, hi = aabb(sim, "sponge")
+        half = (0.10 + 0.07) / 2 / np.sqrt(2)
+        assert np.allclose(lo, [0.6 - half, -0.3 - half, 0.02], atol=1e-3)
+        assert np.allclose(hi, [0.6 + half, -0.3 + half, 0.06], atol=1e-3)
+        assert np.allclose(sim.object_pose("sponge"), kb.pose("sponge"), atol=1e-6)
+        sim.step(240)
+        assert sim.read_back() == []  # resting: asleep at its KB pose

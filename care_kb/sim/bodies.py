@@ -26,7 +26,8 @@ from care_kb.sim.parts import BodySpec, Part
 Array = np.ndarray
 
 MAX_PARTS = 16
-"""PyBullet's limit on the shapes of one compound (more crash ``createVisualShapeArray``)."""
+"""PyBullet's limit on the shapes of one compound, visual or collision (more crash
+``createVisualShapeArray``)."""
 
 _JOINTS = {"fixed": p.JOINT_FIXED, "prismatic": p.JOINT_PRISMATIC, "revolute": p.JOINT_REVOLUTE}
 
@@ -93,15 +94,19 @@ def _shapes(client: int, parts: tuple[Part, ...]) -> tuple[int, int]:
     """(collision, visual) shape ids of a compound of parts; -1 for none."""
     if not parts:
         return -1, -1
-    if len(parts) > MAX_PARTS:
-        raise ValueError(f"a link has {len(parts)} parts; PyBullet takes at most {MAX_PARTS}")
     colliding = tuple(part for part in parts if part.collide)
-    col = -1
+    visible = tuple(part for part in parts if part.visible)
+    for group in (colliding, visible):
+        if len(group) > MAX_PARTS:
+            raise ValueError(f"a link has {len(group)} parts; PyBullet takes at most {MAX_PARTS}")
+    col = vis = -1
     if colliding:
         col = p.createCollisionShapeArray(**_shape_args(colliding, visual=False),
                                           physicsClientId=client)
-    vis = p.createVisualShapeArray(**_shape_args(parts, visual=True), physicsClientId=client)
-    if vis < 0 or (colliding and col < 0):
+    if visible:
+        vis = p.createVisualShapeArray(**_shape_args(visible, visual=True),
+                                       physicsClientId=client)
+    if (visible and vis < 0) or (colliding and col < 0):
         raise RuntimeError("PyBullet could not create the shapes of a body")
     return col, vis
 

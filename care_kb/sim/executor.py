@@ -70,9 +70,9 @@ class Executor:
             p.setTimeStep(self.time_step, physicsClientId=self.client)
             if gui:
                 p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=self.client)
-            self.scene: Scene = build_scene(self.client, kb, manipulator, robot)
+            self.scene: Scene = build_scene(self.client, kb, manipulator, robot,
+                                            HOME_Q if q0 is None else q0)
             self.hand = Hand(self.scene)
-            self.scene.arm.reset(HOME_Q if q0 is None else q0)
         except BaseException:
             self.close()
             raise

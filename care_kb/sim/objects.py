@@ -157,15 +157,20 @@ def cylinder_body(kb: KnowledgeBase, name: str) -> PlannedBody:
 
 
 def open_container_body(kb: KnowledgeBase, name: str) -> PlannedBody:
-    """A bowl or cup: a bottom disc and a ring of wall boxes, open at the top."""
+    """A bowl or cup: a bottom disc and a ring of wall boxes, open at the top.
+
+    The disc is seen, not collided with: a thin cylinder resting on a box jitters in Bullet
+    (it never comes to rest); a square plate inscribed in it takes the contacts."""
     r = kb.number(name, CARE.radius)
     h = kb.number(name, CARE.height)
     t = min(kb.number(name, CARE.thickness, 0.005), r / 3, h / 3)
     rgba = rgba_of(kb, name)
     mass = _mass(kb, name)
-    n = 15  # + the bottom: PyBullet's 16 shapes per compound
+    n = 15  # + the bottom: PyBullet's 16 shapes per compound (collision and visual alike)
     chord = 2 * (r - t / 2) * math.tan(math.pi / n) * 1.05  # slight overlap: no gaps
-    parts = [Part.cylinder(r, t, (0.0, 0.0, t / 2), rgba)]
+    disc = Part.cylinder(r, t, (0.0, 0.0, t / 2), rgba)
+    plate = Part.box((r * math.sqrt(2), r * math.sqrt(2), t), (0.0, 0.0, t / 2), rgba)
+    parts = [disc.ghost(), plate.hidden()]
     for k in range(n):
         a = 2 * math.pi * k / n
         centre = ((r - t / 2) * math.cos(a), (r - t / 2) * math.sin(a), t + (h - t) / 2)

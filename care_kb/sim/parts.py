@@ -13,7 +13,7 @@ each finger meets the object it closes on.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -41,7 +41,17 @@ class Part:
     rgba: RGBA = GREY
     mesh: str | None = None
     collide: bool = True
-    """False for purely visual parts (none of the built-in ones so far)."""
+    """False for a purely visual part."""
+    visible: bool = True
+    """False for a collision-only part (a box standing in for a round shape's contact)."""
+
+    def hidden(self) -> Part:
+        """The same part, for collisions only."""
+        return replace(self, visible=False)
+
+    def ghost(self) -> Part:
+        """The same part, to be seen only."""
+        return replace(self, collide=False)
 
     @staticmethod
     def box(size: Sequence[float], center: Sequence[float], rgba: RGBA = GREY,
@@ -63,8 +73,7 @@ class Part:
 
     def moved(self, T: npt.ArrayLike) -> Part:
         """The same part with its pose premultiplied by ``T`` (a change of link frame)."""
-        return Part(self.kind, self.size, np.asarray(T, dtype=float) @ self.pose, self.rgba,
-                    self.mesh, self.collide)
+        return replace(self, pose=np.asarray(T, dtype=float) @ self.pose)
 
     def half_extents(self) -> Array:
         """Half extents of the part's local bounding box."""

@@ -13,6 +13,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 from care_kb.errors import UserError
 from care_kb.geometry import make_pose
@@ -21,7 +22,7 @@ from care_kb.robot.model import RobotModel, load_robot
 from care_kb.sim._bullet import p
 from care_kb.sim.arm import SimArm
 from care_kb.sim.articulation import Articulation
-from care_kb.sim.bodies import body_frame, create_body, link_frame
+from care_kb.sim.bodies import body_frame, create_body, link_frame, set_body_frame
 from care_kb.sim.objects import ObjectModel, plan_bodies
 from care_kb.sim.parts import BodySpec, Part
 
@@ -31,6 +32,8 @@ FLOOR_RGBA = (0.82, 0.82, 0.8, 1.0)
 PEDESTAL_RGBA = (0.35, 0.37, 0.4, 1.0)
 PEDESTAL_SIZE = (0.30, 0.30)
 """Footprint (x, y) of the pedestal box under the robot's base."""
+REST_DISTANCE = 1e-4
+"""An object this close (m) to another body at the start rests on it (see :func:`settle`)."""
 JOINT_FRICTION = 5.0
 """Force (N) / torque (N·m) holding a free drawer or door joint still: a little friction."""
 
@@ -118,8 +121,9 @@ def manipulator_of(kb: KnowledgeBase, name: str | None = None) -> str:
 
 
 def build_scene(client: int, kb: KnowledgeBase, manipulator: str | None = None,
-                robot: RobotModel | None = None) -> Scene:
-    """Create the floor, every object, the pedestal and the robot in ``client``."""
+                robot: RobotModel | None = None, q0: npt.ArrayLike | None = None) -> Scene:
+    """Create the floor, every object, the pedestal and the robot (at ``q0``, default
+    :data:`~care_kb.sim.arm.HOME_Q`, the hand open) in ``client``."""
     arm_name = manipulator_of(kb, manipulator)
     base = kb.pose(arm_name)
     robot = (robot or load_robot()).with_base(base)
@@ -138,29 +142,48 @@ def build_scene(client: int, kb: KnowledgeBase, manipulator: str | None = None,
                                                           PEDESTAL_RGBA),)),
                                make_pose(np.eye(3), (base[0, 3], base[1, 3], 0.0)))
     arm = SimArm(client, robot)
+    if q0 is not None:
+        arm.reset(q0)
     if pedestal is not None:
         p.setCollisionFilterPair(arm.body, pedestal, -1, -1, 0, physicsClientId=client)
     scene = Scene(client, objects, arm, arm_name, floor, pedestal)
     for obj in objects.values():
         if obj.articulation is not None:
             scene.set_joint_value(obj.name, obj.model.initial)
-    settle(client, objects.values())
+    settle(scene, [floor] + ([pedestal] if pedestal is not None else []))
     return scene
 
 
-def settle(client: int, objects: Iterable[SimObject]) -> None:
-    """Let free objects sleep: one resting on something at its KB pose starts asleep, so it
-    stays exactly there (no solver creep: the contact solver turns a resting cylinder by
-    ~1e-4 rad/s) until something touches it; others fall until they come to rest."""
-    p.performCollisionDetection(physicsClientId=client)
-    for obj in objects:
-        if not obj.dynamic or obj.link >= 0:
-            continue
+def settle(scene: Scene, supports: Iterable[int] = ()) -> None:
+    """Let the free objects resting at their KB poses sleep there.
+
+    An object within ``REST_DISTANCE`` of another body rests on it. Bullet integrates even a
+    sleeping body in its first steps and its contacts settle by ~1e-5 m (a resting cylinder
+    then creeps, ~1e-4 rad/s): so two steps are taken, the resting objects are put back at
+    their KB poses and sent to sleep — they stay exactly there until something touches them or the
+    hand takes them. Objects in the air fall, come to rest and then sleep. The arm and the
+    joints are put back where they were."""
+    client = scene.client
+    free = [o for o in scene.objects.values() if o.dynamic and o.link < 0]
+    bodies = {o.body for o in scene.objects.values()} | set(supports)
+    resting = []
+    for obj in free:
         p.changeDynamics(obj.body, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
                          physicsClientId=client)
-        if p.getContactPoints(bodyA=obj.body, physicsClientId=client):
+        if any(p.getClosestPoints(obj.body, other, REST_DISTANCE, physicsClientId=client)
+               for other in bodies if other != obj.body):
+            resting.append((obj, body_frame(client, obj.body)))
+    joints = {name: scene.joint_value(name) for name, o in scene.objects.items()
+              if o.articulation is not None}
+    for _ in range(2):  # the first step makes the contact pairs; sleep sticks after the second
+        p.stepSimulation(physicsClientId=client)
+        for obj, frame in resting:
+            set_body_frame(client, obj.body, frame)
             p.changeDynamics(obj.body, -1, activationState=p.ACTIVATION_STATE_SLEEP,
                              physicsClientId=client)
+    for name, q in joints.items():
+        scene.set_joint_value(name, q)
+    scene.arm.enforce()
 
 
 def wake(client: int, obj: SimObject, sleeping: bool = True) -> None:

@@ -569,6 +569,18 @@ def test_update_violating_the_shapes_is_rolled_back(world: Path, capsys) -> None
     assert "violates the shapes" in err and "cup_empty" in err and "empty exactly when" in err
 
 
+def test_update_breaking_a_pose_is_rolled_back(world: Path, capsys) -> None:
+    err = refused(
+        capsys,
+        world,
+        "update",
+        "--world",
+        str(world),
+        "DELETE { ?p care:z ?z } WHERE { world:bottle care:pose ?p . ?p care:z ?z }",
+    )
+    assert "bottle pose z: a pose needs exactly one numeric care:z" in err
+
+
 def test_update_syntax_error_and_query_as_update(world: Path, capsys) -> None:
     err = refused(capsys, world, "update", "--world", str(world), "INSERT DATA { world:a care:on ")
     assert "SPARQL syntax error" in err

@@ -651,6 +651,41 @@ def remove_object(kb: KnowledgeBase, name: str) -> Removed:
     return Removed(name, tuple(holders), change)
 
 
+# ------------------------------------------------------------------ checking a change
+def touched_nodes(kb: KnowledgeBase, change: Change) -> list[URIRef]:
+    """The named nodes a change touches: its subjects and world objects (a blank node counts
+    as the IRIs that own it); vocabulary objects (``rdf:type care:Cup``) are not re-checked."""
+    found: set[URIRef] = set()
+    removed_parents: dict[Any, set[Any]] = {}
+    for s, _, o in change.removed:
+        removed_parents.setdefault(o, set()).add(s)
+
+    def owners(node: Any, depth: int) -> None:
+        if isinstance(node, URIRef):
+            found.add(node)
+        elif isinstance(node, BNode) and depth < 5:
+            parents = set(kb.graph.subjects(None, node)) | removed_parents.get(node, set())
+            for parent in parents:
+                owners(parent, depth + 1)
+
+    for s, _, o in change.added | change.removed:
+        owners(s, 0)
+        if not isinstance(o, URIRef) or str(o).startswith(str(WORLD)):
+            owners(o, 0)  # world objects: shapes may count incoming edges (care:bound)
+    return sorted(found)
+
+
+def change_violations(kb: KnowledgeBase, change: Change) -> list[str]:
+    """SHACL violations on what a committed change touched, nested blank nodes included.
+
+    The KB's transaction check uses pyshacl's focus mode, which skips blank nodes reached
+    through ``sh:node`` (a pose that lost its ``care:z``); :mod:`fastshacl` does not.
+    """
+    if not change:
+        return []
+    return fastshacl.describe(fastshacl.violations(kb.graph, touched_nodes(kb, change)))
+
+
 # -------------------------------------------------------------------------- listing
 def object_summary(kb: KnowledgeBase, name: str) -> dict[str, Any]:
     """Name, class, pose (x y z yaw) and world facts of one instance, JSON-ready."""

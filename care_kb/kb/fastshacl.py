@@ -15,13 +15,13 @@ until it does, this module is what ``care-kb validate`` and ``care-kb classes ad
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from pyshacl import validate as _pyshacl_validate
 from rdflib import BNode, Graph, URIRef
-from rdflib.namespace import RDF
+from rdflib.namespace import RDF, RDFS
 from rdflib.plugins.sparql import prepareQuery
 from rdflib.query import Result
 
@@ -73,9 +73,10 @@ class Violation:
     focus: Any
     path: Any
     message: str
+    where: str = ""
 
     def __str__(self) -> str:
-        where = local_name(self.focus) if isinstance(self.focus, URIRef) else "a blank node"
+        where = self.where or (local_name(self.focus) if isinstance(self.focus, URIRef) else "a blank node")
         prop = f" {local_name(self.path)}" if isinstance(self.path, URIRef) else ""
         return f"{where}{prop}: {self.message}"
 
@@ -83,32 +84,111 @@ class Violation:
 def violations(graph: Graph, focus: Sequence[URIRef] | None = None) -> list[Violation]:
     """Validate ``graph`` against ``ontology/shapes.ttl``; the violations, sorted by text.
 
-    ``focus`` restricts the check to those named nodes (pyshacl ignores blank-node focus nodes;
-    nodes reached through ``sh:node`` from a focus node are still checked).
+    ``focus`` restricts the check to the shapes that target those named nodes, *and* everything
+    those shapes reach through ``sh:node`` (poses, grasps, phases: blank nodes). pyshacl's own
+    ``focus_nodes`` option silently skips such nested blank nodes (its focus filter applies at
+    every depth and keeps IRIs only; its ``use_shapes`` mode drops the nested shapes), so a
+    world pose without ``care:z`` would pass. Here the shapes graph is rewritten instead: every
+    shape's targets are replaced by ``sh:targetNode`` for the focus nodes it targets, and the
+    whole (rewritten) graph is validated normally.
     """
-    if focus is not None and not focus:
+    if focus is None:
+        return _run(graph, _shapes())
+    if not focus:
         return []
+    targets = _shape_targets()
+    kinds = (SH.targetClass, SH.targetNode, SH.targetSubjectsOf, SH.targetObjectsOf)
+    shapes = Graph()
+    for triple in _shapes():
+        if triple[1] not in kinds:
+            shapes.add(triple)
+    targeted = False
+    for node in dict.fromkeys(focus):
+        for shape, tests in targets.items():
+            if _targets(graph, node, tests):
+                shapes.add((shape, SH.targetNode, node))
+                targeted = True
+    return _run(graph, shapes) if targeted else []
+
+
+def _run(graph: Graph, shapes: Graph) -> list[Violation]:
     conforms, report, _ = _pyshacl_validate(
         CachedQueryGraph.view(graph),
-        shacl_graph=_shapes(),
+        shacl_graph=shapes,
         inference="none",
         inplace=True,
-        focus_nodes=list(focus) if focus is not None else None,
         allow_warnings=True,
     )
     if conforms:
         return []
-    return _collect(report)
+    return _collect(report, graph)
 
 
-def _collect(report: Graph) -> list[Violation]:
+@functools.lru_cache(maxsize=1)
+def _shape_targets() -> dict[URIRef, tuple[tuple[URIRef, Any], ...]]:
+    """Each node shape's target declarations: ``(sh:targetClass, care:Pose)`` …"""
+    shapes = _shapes()
+    kinds = (SH.targetClass, SH.targetNode, SH.targetSubjectsOf, SH.targetObjectsOf)
+    out: dict[URIRef, tuple[tuple[URIRef, Any], ...]] = {}
+    for shape in set(shapes.subjects(RDF.type, SH.NodeShape)):
+        if isinstance(shape, URIRef):
+            tests = tuple((k, v) for k in kinds for v in shapes.objects(shape, k))
+            if tests:
+                out[shape] = tests
+    return out
+
+
+def _targets(graph: Graph, node: URIRef, tests: Iterable[tuple[URIRef, Any]]) -> bool:
+    for kind, value in tests:
+        if kind == SH.targetNode and node == value:
+            return True
+        if kind == SH.targetSubjectsOf and (node, value, None) in graph:
+            return True
+        if kind == SH.targetObjectsOf and (None, value, node) in graph:
+            return True
+        if kind == SH.targetClass:
+            for cls in graph.objects(node, RDF.type):
+                if value in graph.transitive_objects(cls, RDFS.subClassOf):
+                    return True
+    return False
+
+
+def _owner(graph: Graph, node: Any, depth: int = 0) -> str:
+    """A readable name for a node: an IRI's local name, a blank node by its owner's property."""
+    if isinstance(node, URIRef):
+        return local_name(node)
+    if isinstance(node, BNode) and depth < 4:
+        for s, p, _ in graph.triples((None, None, node)):
+            return f"{_owner(graph, s, depth + 1)} {local_name(p) if isinstance(p, URIRef) else p}"
+    return "a blank node"
+
+
+def _collect(report: Graph, data: Graph) -> list[Violation]:
+    """Violations as lines; a nested ``sh:node`` failure is reported by its details' messages."""
+    nested = set(report.objects(None, SH.detail))
     found: dict[str, Violation] = {}
+
+    def leaves(result: Any) -> Iterator[Any]:
+        details = list(report.objects(result, SH.detail))
+        if not details:
+            yield result
+        for d in details:
+            yield from leaves(d)
+
     for result in report.subjects(RDF.type, SH.ValidationResult):
-        if report.value(result, SH.resultSeverity) != SH.Violation:
+        if result in nested or report.value(result, SH.resultSeverity) != SH.Violation:
             continue
-        message = report.value(result, SH.resultMessage)
-        v = Violation(report.value(result, SH.focusNode), report.value(result, SH.resultPath), str(message))
-        found.setdefault(str(v), v)
+        node = report.value(result, SH.focusNode)
+        path = report.value(result, SH.resultPath)
+        for leaf in leaves(result):
+            message = str(report.value(leaf, SH.resultMessage))
+            where, leaf_path = _owner(data, node), path
+            if leaf != result:  # a nested node: name it by where it hangs (``bowl pose``)
+                if isinstance(path, URIRef):
+                    where = f"{where} {local_name(path)}"
+                leaf_path = report.value(leaf, SH.resultPath)
+            v = Violation(node, leaf_path, message, where)
+            found.setdefault(str(v), v)
     return [found[k] for k in sorted(found)]
 
 

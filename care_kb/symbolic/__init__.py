@@ -1,9 +1,11 @@
 """The symbolic layer: PDDL domain, problems from the KB, grounding, effects, planning.
 
 unified-planning is imported lazily (it costs seconds): importing this package does not.
+The parsed domain is ``care_kb.symbolic.domain.domain()`` (not re-exported here: the name
+would shadow the module).
 """
 
-from care_kb.symbolic.domain import ActionSchema, Domain, Parameter, domain
+from care_kb.symbolic.domain import ActionSchema, Domain, Parameter
 from care_kb.symbolic.facts import (
     apply_effects,
     fact_triples,
@@ -26,7 +28,6 @@ __all__ = [
     "Parameter",
     "PlanResult",
     "apply_effects",
-    "domain",
     "fact_triples",
     "facts_of_change",
     "failing_preconditions",

@@ -95,11 +95,9 @@ def _is_true(node: Any) -> bool:
 
 
 # ------------------------------------------------------------------------------ objects
-_Q_INSTANCES = """
-SELECT ?s ?c WHERE {
-  ?s a ?c .
-  FILTER (isIRI(?s) && isIRI(?c) && STRSTARTS(STR(?s), STR(?world)))
-}"""
+# Plain triple patterns: rdflib evaluates FILTERs slowly (~0.5 ms a row), so names, IRIs and
+# truth values are checked in Python.
+_Q_INSTANCES = "SELECT ?s ?c WHERE { ?s a ?c }"
 
 
 def _rows(kb: KnowledgeBase, sparql: str, bindings: dict[str, Any]) -> Iterable[Any]:
@@ -111,10 +109,10 @@ def _rows(kb: KnowledgeBase, sparql: str, bindings: dict[str, Any]) -> Iterable[
 def object_types(kb: KnowledgeBase) -> dict[str, str]:
     """Every PDDL object of the world: name -> PDDL type (sorted by name)."""
     classes: dict[str, list[URIRef]] = {}
-    for row in _rows(kb, _Q_INSTANCES, {"world": URIRef(_WORLD)}):
+    for row in _rows(kb, _Q_INSTANCES, {}):
         s, c = row[0], row[1]
         name = _name(s)
-        if name is not None:
+        if name is not None and isinstance(c, URIRef):
             classes.setdefault(name, []).append(c)
     out: dict[str, str] = {}
     for name in sorted(classes):
@@ -142,8 +140,7 @@ def pddl_type(kb: KnowledgeBase, name: str) -> str | None:
 
 
 # -------------------------------------------------------------------------------- state
-_Q_BINARY = "SELECT ?s ?o WHERE { ?s ?p ?o . FILTER (isIRI(?s) && isIRI(?o)) }"
-_Q_UNARY = "SELECT ?s WHERE { ?s ?p ?v . FILTER (isIRI(?s) && ?v = true) }"
+_Q_FACTS = "SELECT ?s ?o WHERE { ?s ?p ?o }"
 
 
 def state(kb: KnowledgeBase) -> frozenset[Fact]:
@@ -156,14 +153,14 @@ def state(kb: KnowledgeBase) -> frozenset[Fact]:
     objects = object_types(kb)
     facts: set[Fact] = set()
     for prop, predicate in voc.binary.items():
-        for row in _rows(kb, _Q_BINARY, {"p": prop}):
+        for row in _rows(kb, _Q_FACTS, {"p": prop}):
             s, o = _name(row[0]), _name(row[1])
             if s in objects and o in objects:
                 facts.add(Fact(predicate, (s, o)))
     for prop, predicate in voc.unary.items():
-        for row in _rows(kb, _Q_UNARY, {"p": prop}):
+        for row in _rows(kb, _Q_FACTS, {"p": prop}):
             s = _name(row[0])
-            if s in objects:
+            if s in objects and _is_true(row[1]):
                 facts.add(Fact(predicate, (s,)))
     facts |= accepts_facts(kb, objects)
     return frozenset(facts)

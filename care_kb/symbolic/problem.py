@@ -91,6 +91,8 @@ def _literals(
     if not isinstance(head, str):
         raise UserError(f"malformed goal {_show(expr)!r}: a goal starts with a predicate, 'not' or 'and'")
     key = head.lower()
+    if key in ("or", "imply", "forall", "exists", "when", "either"):
+        raise UserError(f"unsupported goal connective {head!r} in {_show(expr)}; expected {GOAL_FORMS}")
     if key == "and":
         if not positive:
             raise UserError(

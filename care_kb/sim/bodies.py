@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from care_kb.geometry import invert, pose_from_xyz_quat, pose_to_xyz_quat
+from care_kb.geometry import invert, pose_to_xyz_quat
 from care_kb.paths import data_dir
 from care_kb.sim._bullet import p
 from care_kb.sim.parts import BodySpec, Part
@@ -162,20 +162,34 @@ def create_body(client: int, spec: BodySpec, pose: npt.ArrayLike) -> int:
     return body
 
 
-def _inertial(client: int, body: int) -> Array:
+def _pose(pos: npt.ArrayLike, quat: npt.ArrayLike) -> Array:
+    """4×4 pose from PyBullet's position and quaternion (its own C rotation matrix: this runs
+    for every object at every read-back)."""
+    T = np.eye(4)
+    T[:3, :3] = np.reshape(p.getMatrixFromQuaternion(quat), (3, 3))
+    T[:3, 3] = pos
+    return T
+
+
+def inertial_frame(client: int, body: int) -> Array:
+    """The base's centre-of-mass frame in its object frame (constant: cache it)."""
     info = p.getDynamicsInfo(body, -1, physicsClientId=client)
-    return pose_from_xyz_quat(info[3], info[4])
+    return _pose(info[3], info[4])
 
 
-def body_frame(client: int, body: int) -> Array:
-    """The base's object frame in the world (PyBullet's centre-of-mass pose, converted)."""
+def body_frame(client: int, body: int, inertial: Array | None = None) -> Array:
+    """The base's object frame in the world (PyBullet's centre-of-mass pose, converted);
+    ``inertial``: the body's :func:`inertial_frame`, if known."""
     pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=client)
-    return pose_from_xyz_quat(pos, quat) @ invert(_inertial(client, body))
+    com = inertial_frame(client, body) if inertial is None else inertial
+    return _pose(pos, quat) @ invert(com)
 
 
-def set_body_frame(client: int, body: int, T: npt.ArrayLike) -> None:
+def set_body_frame(client: int, body: int, T: npt.ArrayLike, inertial: Array | None = None
+                   ) -> None:
     """Put the base's object frame at world ``T`` and zero its velocity."""
-    pos, quat = _xyzw(np.asarray(T, dtype=float) @ _inertial(client, body))
+    com = inertial_frame(client, body) if inertial is None else inertial
+    pos, quat = _xyzw(np.asarray(T, dtype=float) @ com)
     p.resetBasePositionAndOrientation(body, pos, quat, physicsClientId=client)
     p.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=client)
 
@@ -185,7 +199,7 @@ def link_frame(client: int, body: int, link: int) -> Array:
     if link < 0:
         return body_frame(client, body)
     state = p.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)
-    return pose_from_xyz_quat(state[4], state[5])
+    return _pose(state[4], state[5])
 
 
 def com_frame(client: int, body: int, link: int) -> Array:
@@ -196,4 +210,4 @@ def com_frame(client: int, body: int, link: int) -> Array:
     else:
         state = p.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)
         pos, quat = state[0], state[1]
-    return pose_from_xyz_quat(pos, quat)
+    return _pose(pos, quat)

@@ -147,7 +147,7 @@ class Executor:
         obj = self._object(name)
         if obj.link >= 0:
             raise ValueError(f"{name} is part of another body; set its joint instead")
-        set_body_frame(self.client, obj.body, T)
+        set_body_frame(self.client, obj.body, T, obj.inertial)
         wake(self.client, obj, sleeping=self.hand.bound != name)
 
     # -- control -------------------------------------------------------------------------

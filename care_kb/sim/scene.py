@@ -22,7 +22,13 @@ from care_kb.robot.model import RobotModel, load_robot
 from care_kb.sim._bullet import p
 from care_kb.sim.arm import SimArm
 from care_kb.sim.articulation import Articulation
-from care_kb.sim.bodies import body_frame, create_body, link_frame, set_body_frame
+from care_kb.sim.bodies import (
+    body_frame,
+    create_body,
+    inertial_frame,
+    link_frame,
+    set_body_frame,
+)
 from care_kb.sim.objects import ObjectModel, plan_bodies
 from care_kb.sim.parts import BodySpec, Part
 
@@ -47,6 +53,8 @@ class SimObject:
     link: int
     """-1 when the object is its body's base; else the link (= joint) index of the body."""
     model: ObjectModel = field(repr=False)
+    inertial: Array = field(repr=False, default_factory=lambda: np.eye(4))
+    """The body's centre-of-mass frame in its base frame (see :func:`bodies.body_frame`)."""
 
     @property
     def articulation(self) -> Articulation | None:
@@ -106,7 +114,7 @@ class Scene:
             return obj.articulation.frame_at(self.joint_value(name))
         if obj.link >= 0:
             return link_frame(self.client, obj.body, obj.link)
-        return body_frame(self.client, obj.body)
+        return body_frame(self.client, obj.body, obj.inertial)
 
 
 def manipulator_of(kb: KnowledgeBase, name: str | None = None) -> str:
@@ -132,8 +140,9 @@ def build_scene(client: int, kb: KnowledgeBase, manipulator: str | None = None,
     objects: dict[str, SimObject] = {}
     for plan in plan_bodies(kb):
         body = create_body(client, plan.spec, plan.pose)
+        inertial = inertial_frame(client, body)
         for model in plan.objects:
-            objects[model.name] = SimObject(model.name, body, model.link, model)
+            objects[model.name] = SimObject(model.name, body, model.link, model, inertial)
     pedestal = None
     height = float(base[2, 3])
     if height > 0.01:
@@ -172,13 +181,13 @@ def settle(scene: Scene, supports: Iterable[int] = ()) -> None:
                          physicsClientId=client)
         if any(p.getClosestPoints(obj.body, other, REST_DISTANCE, physicsClientId=client)
                for other in bodies if other != obj.body):
-            resting.append((obj, body_frame(client, obj.body)))
+            resting.append((obj, body_frame(client, obj.body, obj.inertial)))
     joints = {name: scene.joint_value(name) for name, o in scene.objects.items()
               if o.articulation is not None}
     for _ in range(2):  # the first step makes the contact pairs; sleep sticks after the second
         p.stepSimulation(physicsClientId=client)
         for obj, frame in resting:
-            set_body_frame(client, obj.body, frame)
+            set_body_frame(client, obj.body, frame, obj.inertial)
             p.changeDynamics(obj.body, -1, activationState=p.ACTIVATION_STATE_SLEEP,
                              physicsClientId=client)
     for name, q in joints.items():

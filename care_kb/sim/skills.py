@@ -192,4 +192,4 @@ class Hand:
             q = obj.articulation.follow(binding.joint_at_bind, binding.hand_at_bind, ee[:3, 3])
             scene.set_joint_value(binding.name, q, hold=True)
         elif mode == "kinematic":
-            set_body_frame(scene.client, obj.body, ee @ binding.ee_to_object)
+            set_body_frame(scene.client, obj.body, ee @ binding.ee_to_object, obj.inertial)

@@ -1,0 +1,239 @@
+"""Running one bound activity, step by step (thesis 4.3), without any simulator.
+
+:class:`ActivityRunner` turns each commanded end-effector frame into the frame to send on and
+the skills to run:
+
+* **phase shift** constraints decide the active phase. From the current phase the runner
+  enters the following phases in order, as long as each one's test passes (so one step may
+  go 1 → 2 → 3, never skip a failing phase). When the current phase's test fails it falls
+  back to the highest earlier phase whose test passes; falling out of phase 1 *cancels* the
+  activity — unless the world has already changed (a skill completed) or an autonomous
+  segment has begun: then the phase is latched. Leaving the last phase of an activity whose
+  last phase has neither skills nor an autonomous segment (wiping: the user breaks contact)
+  *completes* it. Before phase 1 is entered the runner is idle and passes commands through.
+* **geometric** constraints of the active phase transform the commanded frame in turn (the
+  ODB's order: by function name), each on the Cartesian axes in its ``range`` only:
+  translation axes 0–2 are copied from the constrained frame's position; for rotations, when
+  3, 4 and 5 are all in range the constrained orientation is taken. A *partial* rotation range
+  keeps the components of the rotation vector ``log(R_f·R_cmdᵀ)`` (world axes) on the listed
+  axes and applies them to the commanded orientation (exact for one axis; an approximation
+  for two).
+* **end-effector** constraints emit their skills once, when their phase is entered; all
+  motion is held (the current frame is returned) until the executor reports every skill done
+  with :meth:`ActivityRunner.skill_done`. Geometric constraints of the same phase run after.
+* **autonomous** geometric functions (the lift after a grasp, the return upright after
+  pouring; see :func:`~care_kb.activity.functions.common.autonomous`) move on under a zero
+  command and stop at their end.
+
+``done`` comes when the last phase's skills have completed and its autonomous segments have
+finished — the caller then applies the action's PDDL effects. An activity without
+constraints passes commands through and never completes on its own.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from care_kb.activity.args import BoundConstraint, resolve_args
+from care_kb.activity.context import ActivityContext, Skill
+from care_kb.activity.functions.common import finished_predicate
+from care_kb.activity.model import Activity, ConstraintType
+from care_kb.activity.registry import REGISTRY, ConstraintRegistry
+from care_kb.geometry import orthonormalize, rodrigues, rotation_angle
+
+Array = np.ndarray
+
+__all__ = ["ActivityRunner", "Skill", "StepResult", "apply_range"]
+
+
+@dataclass(frozen=True, eq=False)
+class StepResult:
+    """One step's outcome: the frame to send on, the skills to start now, the phase (0: not
+    engaged), whether the activity is complete or was cancelled."""
+
+    frame: Array
+    skills: tuple[Skill, ...] = ()
+    phase: int = 0
+    done: bool = False
+    cancelled: bool = False
+    label: str = ""
+
+
+def _rotation_vector(R: Array) -> Array:
+    angle = rotation_angle(np.eye(3), R)
+    if angle < 1e-15:
+        return np.zeros(3)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    n = float(np.linalg.norm(w))
+    if n < 1e-12:
+        vals, vecs = np.linalg.eigh(0.5 * (R + R.T))
+        return np.asarray(vecs[:, int(np.argmax(vals))] * angle, dtype=float)
+    return np.asarray(w / n * angle, dtype=float)
+
+
+def apply_range(commanded: Array, constrained: Array, axes: tuple[int, ...]) -> Array:
+    """``commanded`` with the Cartesian axes in ``axes`` taken from ``constrained``."""
+    out = np.array(commanded, dtype=float)
+    for i in (0, 1, 2):
+        if i in axes:
+            out[i, 3] = constrained[i, 3]
+    rot = [i - 3 for i in (3, 4, 5) if i in axes]
+    if len(rot) == 3:
+        out[:3, :3] = constrained[:3, :3]
+    elif rot:
+        w = _rotation_vector(constrained[:3, :3] @ commanded[:3, :3].T)
+        masked = np.zeros(3)
+        masked[rot] = w[rot]
+        n = float(np.linalg.norm(masked))
+        if n > 0.0:
+            out[:3, :3] = orthonormalize(rodrigues(masked, n) @ commanded[:3, :3])
+    return out
+
+
+@dataclass
+class _PhaseState:
+    emitted: bool = False
+    pending: list[Skill] = field(default_factory=list)
+
+
+class ActivityRunner:
+    """One activity bound to objects (``bindings``: PDDL parameter → instance), stepped by
+    the controller. ``activity`` None (no class defines one) passes commands through."""
+
+    def __init__(
+        self,
+        activity: Activity | None,
+        bindings: Mapping[str, str],
+        context: ActivityContext,
+        registry: ConstraintRegistry = REGISTRY,
+    ) -> None:
+        self.activity = activity
+        self.bindings = dict(bindings)
+        self.context = context
+        self.registry = registry
+        self._phases: tuple[tuple[BoundConstraint, ...], ...] = (
+            resolve_args(context, activity, bindings) if activity is not None else ()
+        )
+        for phase in self._phases:  # fail at the start, not mid-activity
+            for bc in phase:
+                registry.get(bc.constraint.type, bc.constraint.function)
+        self.phase = 0
+        self.done = False
+        self.cancelled = False
+        self.world_changed = False
+        self._autonomous_started = False
+        self._state: dict[int, _PhaseState] = {}
+
+    # ------------------------------------------------------------------- queries
+    @property
+    def phase_count(self) -> int:
+        return len(self._phases)
+
+    @property
+    def pending(self) -> tuple[Skill, ...]:
+        """Skills emitted and not yet reported done."""
+        st = self._state.get(self.phase)
+        return tuple(st.pending) if st else ()
+
+    def _of(self, index: int, kind: ConstraintType) -> list[BoundConstraint]:
+        return [bc for bc in self._phases[index - 1] if bc.constraint.type is kind]
+
+    def _fn(self, bc: BoundConstraint) -> Callable[..., Any]:
+        return self.registry.get(bc.constraint.type, bc.constraint.function)
+
+    def _test(self, index: int) -> bool:
+        """Whether phase ``index``'s phase-shift constraints all pass (none: it passes)."""
+        for bc in self._of(index, ConstraintType.PHASE_SHIFT):
+            if not bc.constraint.passes(float(self._fn(bc)(self.context, bc.args))):
+                return False
+        return True
+
+    def _has_autonomous(self, index: int) -> bool:
+        return any(finished_predicate(self._fn(bc)) for bc in self._of(index, ConstraintType.GEOMETRIC))
+
+    def _open_ended(self, index: int) -> bool:
+        return not self._of(index, ConstraintType.END_EFFECTOR) and not self._has_autonomous(index)
+
+    @property
+    def latched(self) -> bool:
+        return self.world_changed or self._autonomous_started
+
+    # ------------------------------------------------------------------ stepping
+    def skill_done(self, skill: Skill | None = None) -> None:
+        """The executor finished ``skill`` (None: every pending skill). The world changed."""
+        st = self._state.get(self.phase)
+        if st is None or not st.pending:
+            return
+        if skill is None:
+            st.pending.clear()
+        elif skill in st.pending:
+            st.pending.remove(skill)
+        self.world_changed = True
+
+    def _result(self, frame: Array, skills: tuple[Skill, ...] = ()) -> StepResult:
+        label = self.activity.phases[self.phase - 1].label if self.activity and self.phase else ""
+        return StepResult(np.array(frame, dtype=float), skills, self.phase, self.done, self.cancelled, label)
+
+    def _update_phase(self) -> None:
+        n = len(self._phases)
+        entered = False
+        while self.phase < n and self._test(self.phase + 1):
+            self.phase += 1
+            entered = True
+        if entered or self.phase == 0 or self.latched:
+            return
+        if self._test(self.phase):
+            return
+        last = self.phase == n
+        while self.phase > 0 and not self._test(self.phase):
+            self.phase -= 1
+        if last and self._open_ended(n):
+            self.done = True
+        elif self.phase == 0:
+            self.cancelled = True
+
+    def step(self, commanded: Array, current: Array) -> StepResult:
+        """One control step: ``commanded`` is the user's frame ``e ⊕ u·dt``, ``current`` the
+        hand's frame now; returns the frame to send on and the skills to start."""
+        commanded = np.asarray(commanded, dtype=float)
+        current = np.asarray(current, dtype=float)
+        if self.done or self.cancelled or not self._phases:
+            return self._result(commanded)
+        st = self._state.get(self.phase)
+        if st is not None and st.pending:
+            return self._result(current)  # hold all motion until the skills are done
+        self._update_phase()
+        if self.done or self.cancelled or self.phase == 0:
+            return self._result(commanded)
+        st = self._state.setdefault(self.phase, _PhaseState())
+        if not st.emitted:
+            st.emitted = True
+            skills: list[Skill] = []
+            for bc in self._of(self.phase, ConstraintType.END_EFFECTOR):
+                skills.extend(self._fn(bc)(self.context, bc.args))
+            if skills:
+                st.pending = list(skills)
+                return self._result(current, tuple(skills))
+        frame = commanded
+        autonomous_finished = True
+        for bc in self._of(self.phase, ConstraintType.GEOMETRIC):
+            fn = self._fn(bc)
+            finished = finished_predicate(fn)
+            if finished is not None:
+                self._autonomous_started = True
+                if finished(self.context, bc.args, current):  # stopped at its end: hold its axes
+                    frame = apply_range(frame, current, bc.constraint.range)
+                    continue
+                autonomous_finished = False
+            frame = apply_range(frame, fn(self.context, bc.args, frame, current), bc.constraint.range)
+        if frame is not commanded:  # against drift: chained inverses would amplify rounding
+            frame = np.array(frame, dtype=float)
+            frame[:3, :3] = orthonormalize(frame[:3, :3])
+        if self.phase == len(self._phases) and not self._open_ended(self.phase) and autonomous_finished:
+            # skills of the last phase completed (none pending) and its autonomous segments ended
+            self.done = True
+        return self._result(frame)

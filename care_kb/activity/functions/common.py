@@ -1,0 +1,111 @@
+"""Shared constraint functions and helpers: ``distance`` (phase shift), ``finger_distance``
+(phase shift, thesis (32)–(34)), the held-object helpers and the target grasp of a grasp set."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from care_kb.activity.args import DistancePointArg, GraspSetArg, ObjectArg, as_point
+from care_kb.activity.context import ActivityContext
+from care_kb.activity.registry import REGISTRY
+from care_kb.geometry import closest_grasp, finger_distances, invert, symmetric_grasp
+
+Array = np.ndarray
+Finished = Callable[[ActivityContext, Sequence[Any], Array], bool]
+
+
+def autonomous(finished: Finished) -> Callable[[Callable[..., Array]], Callable[..., Array]]:
+    """Mark a geometric function as an autonomous segment that ends when ``finished`` holds."""
+
+    def mark(fn: Callable[..., Array]) -> Callable[..., Array]:
+        fn.finished = finished  # type: ignore[attr-defined]
+        return fn
+
+    return mark
+
+
+def finished_predicate(fn: Callable[..., Any]) -> Finished | None:
+    """The ``finished`` predicate of an autonomous geometric function, None for the others."""
+    return getattr(fn, "finished", None)
+
+
+# ------------------------------------------------------------------ held objects
+def grip(ctx: ActivityContext, name: str, current: Array) -> Array:
+    """``e⁻¹·f``: the object's frame relative to the hand (constant while it is bound)."""
+    return np.asarray(invert(current) @ ctx.pose(name), dtype=float)
+
+
+def hand_for(object_pose: Array, grip_T: Array) -> Array:
+    """The hand frame that puts the held object at ``object_pose``: ``f'·grip⁻¹``."""
+    return np.asarray(object_pose @ invert(grip_T), dtype=float)
+
+
+# ------------------------------------------------------------------------ grasps
+def target_grasp(
+    object_pose: Array, grasps: GraspSetArg, ee: Array, axis: Array | None = None
+) -> tuple[int, Array]:
+    """``(index, world frame)`` of the grasp to take from hand frame ``ee`` (thesis 4.5.1).
+
+    Asymmetric objects: the closest grasp of the set (``closest_grasp``, (14)–(16)). An
+    object symmetric about ``axis`` (object frame): every grasp is first turned about the axis
+    towards the hand (``symmetric_grasp``, ERRATA (18)–(21)); its position is then the
+    interpolated grasp point (ERRATA (22)–(27)); the closest of those is taken.
+    """
+    axis = grasps.axis if axis is None else axis
+    if axis is None:
+        return closest_grasp(object_pose, grasps.frames, ee)
+    turned = [symmetric_grasp(object_pose, g, ee, axis) for g in grasps.frames]
+    return closest_grasp(np.eye(4), turned, ee)
+
+
+# --------------------------------------------------------------- phase shifts
+def _located(ctx: ActivityContext, value: Any, query: Array | None) -> Array:
+    if isinstance(value, GraspSetArg):
+        ee = ctx.frame("ee")
+        if query is not None:
+            ee = ee.copy()
+            ee[:3, 3] = query
+        return target_grasp(ctx.pose(value.owner), value, ee)[1][:3, 3]
+    return as_point(value, ctx, query)
+
+
+def _needs_query(value: Any) -> bool:
+    return isinstance(value, GraspSetArg | DistancePointArg)
+
+
+@REGISTRY.phase_shift("distance")
+def distance(ctx: ActivityContext, args: Sequence[Any]) -> float:
+    """Euclidean distance between two args' points (metres). A distance point or a grasp set
+    is located relative to the other arg (thesis Fig. 14: ``get_distance_point`` takes the
+    other object)."""
+    a, b = args
+    if _needs_query(a) and not _needs_query(b):
+        a, b = b, a
+    pa = _located(ctx, a, None)
+    pb = _located(ctx, b, pa)
+    return float(np.linalg.norm(pa - pb))
+
+
+@REGISTRY.phase_shift("finger_distance")
+def finger_distance(ctx: ActivityContext, args: Sequence[Any]) -> float:
+    """Thesis (32)–(34): how far the fingers are from where the target grasp puts them (metres,
+    the larger of thumb and forefinger).
+
+    For each finger ``t``: ``d_{e,t} = e⁻¹·t`` (32), its location with the hand at the target
+    grasp ``ė = g'`` is ``t' = ė·d_{e,t}`` (33), and (34) the Euclidean distance between the
+    finger now and ``t'``. Comparing positions, not the fingers' distances to the object frame
+    (the ODB's ``thumbDistance``/``forefingerDistance``), keeps the test sharp along the
+    approach direction, where a distance to the object frame changes only to second order.
+    """
+    obj, grasps, thumb, forefinger = args
+    assert isinstance(obj, ObjectArg) and isinstance(grasps, GraspSetArg)
+    ee = ctx.frame("ee")
+    _, G = target_grasp(obj.world(ctx), grasps, ee)
+    worst = 0.0
+    for finger in (thumb, forefinger):
+        t = finger.world(ctx)
+        worst = max(worst, float(finger_distances(t, ee, [t], G)[0]))
+    return worst

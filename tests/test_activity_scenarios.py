@@ -1,0 +1,159 @@
+"""Scripted kinematic runs (no simulator): the hand goes where the runner says."""
+
+from __future__ import annotations
+
+import numpy as np
+from rdflib import Graph
+from test_activity_support import SIDE_GRASP, along, drive, holding, pouring_view, runner_for, toward, zero
+
+from care_kb.activity import Skill, kinematic_view
+from care_kb.geometry import invert, is_rigid, make_pose, rot_y, tilt_angle, translation
+from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb.namespaces import PREFIXES
+
+
+def test_pick_the_bottle_from_the_side_binds_then_lifts_clear():
+    kb, view = pouring_view()  # hand 0.40 m from the bottle on -x, at the grasp height
+    runner, _ = runner_for(kb, "pick", ("bottle", "desk", "robot_arm"), view)
+    bottle = kb.pose("bottle")
+    results = drive(runner, view, toward(lambda: (bottle @ SIDE_GRASP)[:3, 3]), 400)
+    phases = [r.phase for r in results]
+    assert phases[0] == 0 and max(phases) == 3
+    assert phases == sorted(phases)  # entered in order, never back
+    bind = [i for i, r in enumerate(results) if r.skills]
+    assert len(bind) == 1 and results[bind[0]].skills == (Skill("bind", "bottle"),)
+    assert np.allclose(results[bind[0]].frame, results[bind[0] - 1].frame)  # motion held
+    assert results[-1].done and not results[-1].cancelled
+    # The lift raised the bottle to its place clearance (6 cm) above the desk top.
+    assert view.held() == "bottle"
+    assert abs(view.pose("bottle")[2, 3] - (0.72 + 0.06)) < 1e-9
+    # The hand is oriented like the side grasp (z along +x) and took the bottle within 1 cm.
+    ee = view.frame("ee")
+    assert np.allclose(ee[:3, 2], [1, 0, 0], atol=1e-9)
+    grip = invert(ee) @ view.pose("bottle")
+    assert np.linalg.norm(grip[:3, 3] - invert(SIDE_GRASP)[:3, 3]) <= 0.0101
+
+
+def test_moving_away_during_the_pick_cancels_it():
+    kb, view = pouring_view()
+    runner, _ = runner_for(kb, "pick", ("bottle", "desk", "robot_arm"), view)
+    target = (kb.pose("bottle") @ SIDE_GRASP)[:3, 3]
+    drive(runner, view, toward(lambda: target), 200, until=lambda r: r.phase == 2)
+    assert runner.phase == 2
+    results = drive(runner, view, along([-1, 0, 0], 0.01), 100)
+    assert [r.phase for r in results][:1] in ([2], [1])
+    assert results[-1].cancelled and not results[-1].done
+    assert view.held() is None
+
+
+def test_pour_into_the_bowl_goes_through_three_phases_and_ends_upright():
+    kb = KnowledgeBase.from_scene("pouring")
+    view = holding(kb, "bottle", translation([0.55, -0.15, 0.78]))
+    runner, _ = runner_for(kb, "pour", ("bottle", "bowl", "water", "robot_arm"), view)
+    bowl = kb.pose("bowl")[:3, 3]
+
+    def goal() -> np.ndarray:
+        p = view.frame("ee")[:3, 3].copy()
+        d = bowl - view.pose("bottle")[:3, 3]
+        d[2] = 0.0
+        return p + d
+
+    results = drive(runner, view, toward(goal), 600)
+    phases = [r.phase for r in results]
+    assert phases == sorted(phases) and {1, 2, 3} <= set(phases)
+    assert results[-1].done and not results[-1].cancelled
+    assert all(is_rigid(r.frame, 1e-9) for r in results)
+    # Phase 2 kept the rim above the bowl; the bottle tipped past horizontal; ended upright.
+    assert tilt_angle(view.pose("bottle")) < 1e-6
+    rims = [r for r in results if r.phase == 2]
+    assert rims
+    # The rim never went below the bowl's rim height.
+    assert view.pose("bottle")[2, 3] > 0.79
+
+
+def test_zero_command_during_return_upright_still_finishes():
+    kb = KnowledgeBase.from_scene("pouring")
+    # A bottle tipped past horizontal over the bowl: phase 3 engages at once.
+    R = rot_y(2.0)
+    F = make_pose(R, np.array([0.62, 0.15, 0.90]) - 0.24 * R[:, 2])  # the rim over the bowl
+    view = holding(kb, "bottle", F)
+    runner, _ = runner_for(kb, "pour", ("bottle", "bowl", "water", "robot_arm"), view)
+    results = drive(runner, view, zero, 200)
+    assert results[0].phase == 3  # entered 1 -> 2 -> 3 in the first step
+    assert results[-1].done
+    assert tilt_angle(view.pose("bottle")) < 1e-6
+    assert np.allclose(view.pose("bottle")[:3, 3], F[:3, 3])  # turned about the bottle frame
+
+
+def test_place_back_on_the_desk_releases_within_a_centimetre():
+    kb = KnowledgeBase.from_scene("pouring")
+    view = holding(kb, "bottle", translation([0.55, -0.15, 0.90]))
+    runner, _ = runner_for(kb, "place", ("bottle", "desk", "robot_arm"), view)
+    results = drive(runner, view, along([0, 0, -1], 0.004), 200)
+    assert [r.skills for r in results if r.skills] == [(Skill("release", "bottle"),)]
+    assert results[-1].done
+    assert view.held() is None
+    assert 0.72 <= view.pose("bottle")[2, 3] < 0.73
+
+
+MUG_CLASS = """
+@prefix care: <https://care-kb.org/ontology#> .
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+care:Mug rdfs:subClassOf care:Cup ; rdfs:label "mug" ;
+    care:radius 0.045 ; care:height 0.11 ;
+    care:toolframe [ a care:Pose ; care:x 0.0 ; care:y 0.0 ; care:z 0.11 ] ;
+    care:grasp [ a care:Grasp ; rdfs:label "side" ;
+        care:frame [ a care:Pose ; care:x -0.12 ; care:y 0.0 ; care:z 0.06 ;
+                     care:qx 0.0 ; care:qy 0.7071067811865476 ; care:qz 0.0 ; care:qw 0.7071067811865476 ] ;
+        care:thumbDistance 0.05 ; care:forefingerDistance 0.05 ] .
+<https://care-kb.org/world#mug> a care:Mug ; care:on <https://care-kb.org/world#desk> ;
+    care:pose [ a care:Pose ; care:x 0.60 ; care:y 0.30 ; care:z 0.72 ] .
+"""
+
+
+def test_a_class_written_only_in_turtle_is_picked_and_placed():
+    kb = KnowledgeBase.from_scene("pouring")
+    extra = Graph()
+    for prefix, ns in PREFIXES.items():
+        extra.bind(prefix, ns)
+    extra.parse(data=MUG_CLASS, format="turtle")
+    with kb.transaction(validate=False) as graph:
+        for triple in extra:
+            graph.add(triple)
+    assert kb.is_a("mug", CARE.Portable)
+    mug = kb.pose("mug")
+    grasp = kb.grasps("mug")[0].frame
+    # Approach from +y (the mug is symmetric: the grasp turns toward the hand, no detour).
+    start = translation([0.60, 0.60, 0.72 + 0.06])
+    view = kinematic_view(kb, start)
+    runner, _ = runner_for(kb, "pick", ("mug", "desk", "robot_arm"), view)
+    results = drive(runner, view, toward(lambda: np.array([0.60, 0.30 + 0.12, 0.78])), 400)
+    assert results[-1].done and view.held() == "mug"
+    ee = view.frame("ee")
+    assert np.allclose(ee[:3, 2], [0, -1, 0], atol=1e-9)  # pointing at the mug from +y
+    assert abs(np.hypot(*(ee[:2, 3] - mug[:2, 3])) - abs(grasp[0, 3])) <= 0.0101
+    assert abs(view.pose("mug")[2, 3] - 0.78) < 1e-9
+    # Carry it over and set it down.
+    runner, _ = runner_for(kb, "place", ("mug", "desk", "robot_arm"), view)
+    drive(runner, view, along([0, 1, 0]), 10)
+    results = drive(runner, view, along([0, 0, -1], 0.004), 200)
+    assert results[-1].done and view.held() is None
+    assert 0.72 <= view.pose("mug")[2, 3] < 0.73
+
+
+def test_open_the_drawer_then_release():
+    kb = KnowledgeBase.from_scene("drawer")
+    drawer = kb.pose("drawer")
+    grasp = kb.grasps("drawer")[0].frame
+    view = kinematic_view(kb, drawer @ grasp)
+    view.bind("drawer")
+    runner, _ = runner_for(kb, "open-drawer", ("drawer", "robot_arm"), view)
+    # The drawer opens along its own x axis (world -x here); the user pulls, a bit sideways.
+    pull = drawer[:3, 0] + np.array([0.0, 0.3, 0.1])
+    results = drive(runner, view, along(pull, 0.01), 200)
+    assert results[-1].done
+    assert [r.skills for r in results if r.skills] == [(Skill("release", "drawer"),)]
+    moved = invert(drawer) @ view.pose("drawer")
+    assert np.allclose(moved[:3, 3], [0.30, 0.0, 0.0], atol=0.0101)
+    assert np.allclose(moved[:3, :3], np.eye(3), atol=1e-9)
+    assert moved[0, 3] <= 0.30 + 1e-12  # never past the open end

@@ -266,3 +266,28 @@ def test_plain_boxes_corner_or_bottom_centre(tmp_path) -> None:
         assert np.allclose(sim.object_pose("sponge"), kb.pose("sponge"), atol=1e-6)
         sim.step(240)
         assert sim.read_back() == []  # resting: asleep at its KB pose
+
+
+def test_hand_link_frames_agree_with_pinocchio() -> None:
+    """The executor mounts the robot at the KB base and reads link frames, not COM frames."""
+    from care_kb.robot.kinematics import Kinematics
+
+    kb = KnowledgeBase.from_scene("wiping")
+    base = kb.pose("robot_arm") @ np.array([[0, -1, 0, 0.1], [1, 0, 0, 0.0], [0, 0, 1, 0.05],
+                                             [0, 0, 0, 1.0]])
+    kb.set_pose("robot_arm", base)
+    rng = np.random.default_rng(3)
+    with Executor(kb, mode="kinematic") as sim:
+        kin = Kinematics(sim.robot)
+        for _ in range(10):
+            q = rng.uniform(sim.robot.lower, sim.robot.upper)
+            opening = rng.uniform(0.0, 0.10)
+            sim.reset_joints(q)
+            sim.set_finger_opening(opening)
+            assert sim.finger_opening() == pytest.approx(opening, abs=1e-9)
+            frames = kin.frames(q, sim.finger_positions())
+            for name in ("ee", "thumb", "forefinger"):
+                T = sim.link_pose(name)
+                assert np.allclose(T[:3, 3], frames[name][:3, 3], atol=1e-5), name
+                assert rotation_angle(T, frames[name]) < 1e-5, name
+            assert np.allclose(sim.joint_positions(), q, atol=1e-9)

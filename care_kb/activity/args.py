@@ -22,7 +22,6 @@ every call, because objects move.
 
 from __future__ import annotations
 
-import functools
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -31,13 +30,13 @@ from typing import Any
 import numpy as np
 from rdflib import RDFS
 
-from care_kb import paths
 from care_kb.activity.context import ROBOT_FRAMES, ActivityContext
 from care_kb.activity.model import Activity, Constraint
 from care_kb.errors import UserError
 from care_kb.geometry import roi_distance_point, translation
 from care_kb.kb import CARE
 from care_kb.kb.objects import Grasp
+from care_kb.symbolic.domain import domain
 from care_kb.symbolic.types import GroundAction
 
 Array = np.ndarray
@@ -49,20 +48,10 @@ CLOSED_FRAME_ATTRIBUTES = frozenset({"handle_open", "handle_closed"})
 
 
 # ------------------------------------------------------------------ parameter bindings
-@functools.cache
 def domain_parameters() -> dict[str, tuple[str, ...]]:
-    """Action name → parameter names (without ``?``), parsed once from the shipped domain.
-
-    Uses unified-planning's PDDLReader directly; :mod:`care_kb.symbolic.domain` will offer
-    the same table and replace this one.
-    """
-    from unified_planning.environment import Environment
-    from unified_planning.io import PDDLReader
-
-    env = Environment()
-    env.credits_stream = None
-    problem = PDDLReader(environment=env).parse_problem(str(paths.pddl_domain()))
-    return {a.name: tuple(p.name for p in a.parameters) for a in problem.actions}
+    """Action name → parameter names (without ``?``), from the shipped domain (parsed once
+    per process by :func:`care_kb.symbolic.domain.domain`)."""
+    return {a.name: a.parameter_names for a in domain()}
 
 
 def bind_parameters(action: GroundAction, param_names: Sequence[str] | None = None) -> dict[str, str]:

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from rdflib import Graph
+import pytest
+from rdflib import Graph, Literal
 from test_activity_support import SIDE_GRASP, along, drive, holding, pouring_view, runner_for, toward, zero
 
 from care_kb.activity import Skill, kinematic_view
@@ -157,3 +158,69 @@ def test_open_the_drawer_then_release():
     assert np.allclose(moved[:3, 3], [0.30, 0.0, 0.0], atol=0.0101)
     assert np.allclose(moved[:3, :3], np.eye(3), atol=1e-9)
     assert moved[0, 3] <= 0.30 + 1e-12  # never past the open end
+
+
+def test_close_the_open_drawer():
+    kb = KnowledgeBase.from_scene("drawer")
+    closed = kb.pose("drawer")
+    with kb.transaction(validate=False) as g:  # the drawer stands open 30 cm
+        g.set((kb.iri("drawer"), CARE.open, Literal(True)))
+    opened = closed @ translation([0.30, 0.0, 0.0])
+    view = kinematic_view(kb, opened @ kb.grasps("drawer")[0].frame)
+    view.set_pose("drawer", opened)
+    view.bind("drawer")
+    runner, _ = runner_for(kb, "close-drawer", ("drawer", "robot_arm"), view)
+    results = drive(runner, view, along(-closed[:3, 0] + np.array([0.0, -0.2, 0.0]), 0.01), 200)
+    assert results[-1].done and view.held() is None
+    assert np.allclose(view.pose("drawer")[:3, 3], closed[:3, 3], atol=0.0101)
+    assert float((invert(closed) @ view.pose("drawer"))[0, 3]) >= -1e-12  # not pushed past closed
+
+
+def test_open_the_door_on_its_circle_then_release():
+    g = Graph()
+    for prefix, ns in PREFIXES.items():
+        g.bind(prefix, ns)
+    g.parse(
+        format="turtle",
+        data="""@prefix care: <https://care-kb.org/ontology#> . @prefix : <https://care-kb.org/world#> .
+        :robot_arm a care:Manipulator ; care:pose [ a care:Pose ; care:x 0.0 ; care:y 0.0 ; care:z 0.6 ] .
+        :door a care:Door ; care:open false ;
+            care:pose [ a care:Pose ; care:x 1.0 ; care:y -0.7 ; care:z 0.0 ] .""",
+    )
+    kb = KnowledgeBase(g)
+    door = kb.pose("door")
+    view = kinematic_view(kb, door @ kb.grasps("door")[0].frame)
+    view.bind("door")
+    runner, _ = runner_for(kb, "open-door", ("door", "robot_arm"), view)
+    hinge = door[:3, 3]
+    knob0 = (door @ kb.relative_pose("door", CARE.toolframe))[:3, 3]
+    radius = float(np.hypot(*(knob0 - hinge)[:2]))
+    results = drive(runner, view, along([-1.0, 0.0, 0.0], 0.01), 400)  # keep pulling toward the robot
+    assert results[-1].done
+    assert [r.skills for r in results if r.skills] == [(Skill("release", "door"),)]
+    turned = invert(door) @ view.pose("door")
+    angle = float(np.arctan2(turned[1, 0], turned[0, 0]))
+    assert angle == pytest.approx(1.2, abs=1e-9)  # care:openAngle, not beyond
+    knob = (view.pose("door") @ kb.relative_pose("door", CARE.toolframe))[:3, 3]
+    assert float(np.hypot(*(knob - hinge)[:2])) == pytest.approx(radius)
+    assert knob[2] == pytest.approx(knob0[2])
+
+
+def test_two_wiping_strokes_stay_on_the_window():
+    kb = KnowledgeBase.from_scene("wiping")
+    tool_rel = kb.relative_pose("wiper", CARE.toolframe)
+    assert tool_rel is not None
+    F = translation(np.array([0.705, -0.02, 0.85]) - tool_rel[:3, 3])
+    view = holding(kb, "wiper", F, kb.grasps("wiper")[0].frame)
+    runner, _ = runner_for(kb, "wipe", ("wiper", "window", "robot_arm"), view)
+    tool = []
+    for direction in ([0.02, 1.0, 0.0], [0.0, 0.0, 1.0], [0.02, -1.0, 0.0]):  # pressing slightly in
+        for r in drive(runner, view, along(direction, 0.01), 60):
+            assert r.phase == 1 and not r.done
+            tool.append((view.pose("wiper") @ tool_rel)[:3, 3])
+    tool_arr = np.array(tool)
+    assert np.allclose(tool_arr[:, 0], 0.71, atol=1e-9)  # on the pane
+    assert tool_arr[:, 1].min() >= -0.06 - 1e-9 and tool_arr[:, 1].max() <= 0.46 + 1e-9
+    assert tool_arr[:, 1].max() == pytest.approx(0.46)  # the stroke reached the edge and slid along it
+    results = drive(runner, view, along([-1.0, 0.0, 0.0]), 20)
+    assert results[-1].done  # contact broken: wiped

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from rdflib import Graph
+from rdflib import Graph, Literal
 from test_activity_support import SIDE_GRASP, holding, runner_for
 
 from care_kb.activity import REGISTRY, ActivityContext, Skill, all_activities, kinematic_view
@@ -118,17 +118,14 @@ def test_references_resolve_to_typed_values(kb):
 
 def test_class_data_is_read_once(kb):
     ctx = ctx_at(kb, np.eye(4))
-    first = ctx.grasps("bottle")
-    with kb.transaction(validate=False) as g:
-        g.parse(
-            data="@prefix care: <https://care-kb.org/ontology#> . care:Bottle care:placeClearance 0.5 .",
-            format="turtle",
-        )
-    assert ctx.grasps("bottle") is first or ctx.grasps("bottle") == first
-    (c1,) = refs(ctx, PICK, "o.place_clearance")
-    assert c1.value == pytest.approx(0.5)  # a fresh key is read when first asked
-    (c2,) = refs(ctx, PICK, "o.place_clearance")
-    assert c2.value == c1.value
+    (before,) = refs(ctx, PICK, "o.place_clearance")
+    with kb.transaction(validate=False) as g:  # the class changes after the activity started
+        g.add((CARE.Bottle, CARE.placeClearance, Literal(0.5)))
+    assert kb.number("bottle", CARE.placeClearance) == pytest.approx(0.5)
+    (after,) = refs(ctx, PICK, "o.place_clearance")
+    assert before.value == after.value == pytest.approx(0.06)  # cached at the start
+    (fresh,) = refs(ctx_at(kb, np.eye(4)), PICK, "o.place_clearance")
+    assert fresh.value == pytest.approx(0.5)  # a new activity reads it again
 
 
 # ------------------------------------------------------------------ distances

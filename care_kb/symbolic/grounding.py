@@ -42,15 +42,14 @@ is_meaningful``) the two agree exactly (tests check it on every scene).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Collection, Iterable, Mapping
+import operator
+from collections.abc import Callable, Collection, Iterable, Mapping
 from typing import Any
 
 from care_kb.kb import KnowledgeBase
 from care_kb.symbolic.domain import ActionSchema, Domain, domain, is_variable
 from care_kb.symbolic.facts import accepts_facts, object_types
 from care_kb.symbolic.types import Condition, Fact, GroundAction
-
-Binding = dict[str, str]
 
 
 def ground(kb: KnowledgeBase, objects: Iterable[str] | None = None) -> list[GroundAction]:
@@ -80,11 +79,14 @@ def ground_facts(
     for fact in static:
         static_index.setdefault(fact.predicate, set()).add(fact.args)
     only = None if objects is None else set(objects)
-    out: set[GroundAction] = set()
+    interned = _Interned()
+    out: dict[tuple[str, tuple[str, ...]], GroundAction] = {}
     for schema in dom:
+        compiled = _compile(schema, dom)
         domains = [by_type.get(p.type, []) for p in schema.parameters]
         if only is None:
-            out.update(_ground_schema(schema, domains, static_index, dom))
+            for action in compiled.ground(domains, static_index, interned):
+                out[(action.name, action.args)] = action
             continue
         # Once per parameter that one of the objects can fill: that parameter restricted to
         # them, the others free. The union is every instance involving one of them.
@@ -92,8 +94,11 @@ def ground_facts(
             chosen = [o for o in d if o in only]
             if chosen:
                 restricted = [*domains[:i], chosen, *domains[i + 1 :]]
-                out.update(_ground_schema(schema, restricted, static_index, dom))
-    return sorted(out)
+                for action in compiled.ground(restricted, static_index, interned):
+                    out[(action.name, action.args)] = action
+    # (name, args) identifies an instance, and sorting by it is sorting by GroundAction's own
+    # order, without comparing (and rebuilding tuples of) every field.
+    return [out[key] for key in sorted(out)]
 
 
 def fluent_free_parameters(schema: ActionSchema, dom: Domain | None = None) -> tuple[str, ...]:
@@ -103,70 +108,170 @@ def fluent_free_parameters(schema: ActionSchema, dom: Domain | None = None) -> t
     return tuple(p.name for p in schema.parameters if p.var not in bound)
 
 
-def _ground_schema(
-    schema: ActionSchema,
-    domains: list[list[str]],
-    static_index: Mapping[str, set[tuple[str, ...]]],
-    dom: Domain,
-) -> Iterable[GroundAction]:
-    if any(not d for d in domains):
-        return
-    params = [p.var for p in schema.parameters]
-    allowed = {v: set(d) for v, d in zip(params, domains, strict=True)}
-    positive_static = [c.fact for c in schema.preconditions if c.positive and c.fact.predicate in dom.static]
-    negative_static = [
-        c.fact for c in schema.preconditions if not c.positive and c.fact.predicate in dom.static
-    ]
+Spec = tuple[int, ...]  # argument slots: parameter indices, then the schema's constants
 
-    # 1. Join the positive static preconditions (the most selective: a few facts).
-    bindings: list[Binding] = [{}]
-    for template in positive_static:
-        facts = static_index.get(template.predicate, set())
-        extended: list[Binding] = []
-        for b in bindings:
-            for args in facts:
-                nb = _unify(template.args, args, b, allowed)
-                if nb is not None:
-                    extended.append(nb)
-        bindings = extended
-        if not bindings:
+
+class _Interned:
+    """Equal facts and conditions of different instances share one object (memory, hashing)."""
+
+    def __init__(self) -> None:
+        self.facts: dict[tuple[str, tuple[str, ...]], Fact] = {}
+        self.conditions: dict[tuple[tuple[str, tuple[str, ...]], bool], Condition] = {}
+
+    def fact(self, predicate: str, args: tuple[str, ...]) -> Fact:
+        key = (predicate, args)
+        fact = self.facts.get(key)
+        if fact is None:
+            fact = self.facts[key] = Fact(predicate, args)
+        return fact
+
+
+class _CompiledSchema:
+    """An action template with its arguments resolved to slots, ready to instantiate fast."""
+
+    def __init__(self, schema: ActionSchema, dom: Domain) -> None:
+        self.name = schema.name
+        self.arity = len(schema.parameters)
+        templates = [c.fact for c in schema.preconditions] + list(schema.add) + list(schema.delete)
+        self.constants = tuple(sorted({a for f in templates for a in f.args if not is_variable(a)}))
+        slots = {p.var: i for i, p in enumerate(schema.parameters)}
+        slots.update({c: self.arity + j for j, c in enumerate(self.constants)})
+
+        def spec(f: Fact) -> Spec:
+            return tuple(slots[a] for a in f.args)
+
+        self.pre = [(c.fact.predicate, spec(c.fact), c.positive) for c in schema.preconditions]
+        self.add = [(f.predicate, spec(f)) for f in schema.add]
+        self.delete = [(f.predicate, spec(f)) for f in schema.delete]
+        self.positive_static = [(p, sp) for p, sp, pos in self.pre if pos and p in dom.static]
+        self.negative_static = [(p, sp) for p, sp, pos in self.pre if not pos and p in dom.static]
+        # Pairs of templates that become the same atom under some bindings: an added and a
+        # deleted one (conflicting effects), a positive and a negative precondition.
+        self.clashes: list[tuple[Spec, Spec]] = [
+            (a, d) for pa, a in self.add for pd, d in self.delete if pa == pd
+        ] + [
+            (a, b)
+            for pa, a, pos_a in self.pre
+            for pb, b, pos_b in self.pre
+            if pa == pb and pos_a and not pos_b
+        ]
+        self.empty = not self.add and not self.delete
+        self._pre_get = [(p, _getter(sp), pos) for p, sp, pos in self.pre]
+        self._add_get = [(p, _getter(sp)) for p, sp in self.add]
+        self._delete_get = [(p, _getter(sp)) for p, sp in self.delete]
+        self._clash_get = [(_getter(x), _getter(y)) for x, y in self.clashes]
+
+    def ground(
+        self,
+        domains: list[list[str]],
+        static_index: Mapping[str, set[tuple[str, ...]]],
+        interned: _Interned,
+    ) -> Iterable[GroundAction]:
+        if self.empty or any(not d for d in domains):
             return
+        allowed = [set(d) for d in domains]
+        constants = self.constants
 
-    # 2. The fluent-free parameters range over their whole type domain.
-    for b in bindings:
-        free = [v for v in params if v not in b]
-        free_domains = [domains[params.index(v)] for v in free]
-        for values in itertools.product(*free_domains):
-            full = dict(b)
-            full.update(zip(free, values, strict=True))
-            if any(
-                tuple(full.get(a, a) for a in t.args) in static_index.get(t.predicate, ())
-                for t in negative_static
-            ):
-                continue
-            action = schema.ground(tuple(full[v] for v in params))
-            if is_meaningful(action):
-                yield action
+        # 1. Join the positive static preconditions (the most selective: a few facts).
+        bindings: list[list[str | None]] = [[None] * self.arity]
+        for predicate, spec in self.positive_static:
+            facts = static_index.get(predicate, set())
+            extended: list[list[str | None]] = []
+            for b in bindings:
+                for args in facts:
+                    nb = _unify(spec, args, b, allowed, constants, self.arity)
+                    if nb is not None:
+                        extended.append(nb)
+            bindings = extended
+            if not bindings:
+                return
+
+        # 2. The fluent-free parameters range over their whole type domain.
+        for b in bindings:
+            free = [i for i, v in enumerate(b) if v is None]
+            for values in itertools.product(*(domains[i] for i in free)):
+                full = list(b)
+                for i, v in zip(free, values, strict=True):
+                    full[i] = v
+                slots = (*full, *constants) if constants else tuple(full)
+                if any(
+                    tuple([slots[i] for i in spec]) in static_index.get(predicate, ())
+                    for predicate, spec in self.negative_static
+                ):
+                    continue
+                if any(gx(slots) == gy(slots) for gx, gy in self._clash_get):
+                    continue  # meaningless: see is_meaningful
+                yield self._instantiate(slots, interned)
+
+    def _instantiate(self, slots: tuple[Any, ...], interned: _Interned) -> GroundAction:
+        facts, conditions = interned.facts, interned.conditions
+        pre = []
+        for p, get, pos in self._pre_get:
+            key = (p, get(slots))
+            f = facts.get(key)
+            if f is None:
+                f = facts[key] = Fact(*key)
+            ckey = (key, pos)
+            c = conditions.get(ckey)
+            if c is None:
+                c = conditions[ckey] = Condition(f, pos)
+            pre.append(c)
+        effects: list[list[Fact]] = [[], []]
+        for out, getters in zip(effects, (self._add_get, self._delete_get), strict=True):
+            for p, get in getters:
+                key = (p, get(slots))
+                f = facts.get(key)
+                if f is None:
+                    f = facts[key] = Fact(*key)
+                out.append(f)
+        return GroundAction(self.name, slots[: self.arity], tuple(pre), tuple(effects[0]), tuple(effects[1]))
+
+
+def _getter(spec: Spec) -> Callable[[tuple[Any, ...]], tuple[str, ...]]:
+    """A fast ``slots -> tuple(slots[i] for i in spec)``."""
+    if not spec:
+        return lambda slots: ()
+    if len(spec) == 1:
+        (i,) = spec
+        return lambda slots: (slots[i],)
+    return operator.itemgetter(*spec)
+
+
+_COMPILED: dict[tuple[int, str], _CompiledSchema] = {}
+
+
+def _compile(schema: ActionSchema, dom: Domain) -> _CompiledSchema:
+    key = (id(dom), schema.name)
+    compiled = _COMPILED.get(key)
+    if compiled is None:
+        compiled = _COMPILED[key] = _CompiledSchema(schema, dom)
+    return compiled
 
 
 def _unify(
-    template: tuple[str, ...], args: tuple[str, ...], binding: Binding, allowed: Mapping[str, set[str]]
-) -> Binding | None:
-    if len(template) != len(args):
+    spec: Spec,
+    args: tuple[str, ...],
+    binding: list[str | None],
+    allowed: list[set[str]],
+    constants: tuple[str, ...],
+    arity: int,
+) -> list[str | None] | None:
+    if len(spec) != len(args):
         return None
     out = binding
-    for term, value in zip(template, args, strict=True):
-        if is_variable(term):
-            current = out.get(term)
-            if current is None:
-                if value not in allowed.get(term, ()):
-                    return None
-                if out is binding:
-                    out = dict(binding)
-                out[term] = value
-            elif current != value:
+    for slot, value in zip(spec, args, strict=True):
+        if slot >= arity:
+            if constants[slot - arity] != value:
                 return None
-        elif term != value:
+            continue
+        current = out[slot]
+        if current is None:
+            if value not in allowed[slot]:
+                return None
+            if out is binding:
+                out = list(binding)
+            out[slot] = value
+        elif current != value:
             return None
     return out
 

@@ -1,0 +1,271 @@
+"""The per-step shared-autonomy pipeline (DESIGN.md, "One control step").
+
+    twist u → safety (reject, deadman, velocity, acceleration) → e' = e ⊕ u·dt
+      → intention inference (graph query, ranking) → activity runner (phases, constraints)
+      → e'' → safety on e'' (velocity, acceleration, workspace) → IK (warm start) → simulator
+      → skills (bind / release) → activity done → PDDL effects → KB → graph edges flip
+
+Direct mode (the thesis's comparison baseline) skips inference and constraints: the command
+is applied as given, through the same safety layer and IK; the hand closes and opens on the
+user's grip command, and the matching PDDL effects keep the KB in step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from care_kb.activity import activity_for
+from care_kb.activity.args import bind_parameters
+from care_kb.activity.context import ActivityContext
+from care_kb.activity.executor import ActivityRunner, StepResult
+from care_kb.control.report import CandidateReport, StepReport
+from care_kb.control.safety import SafetyFilter, SafetyLimits, clamp_joint_step, frame_twist
+from care_kb.control.worldview import SimWorldView
+from care_kb.geometry import apply_twist
+from care_kb.inference import Candidate, IntentionEngine
+from care_kb.kb import CARE, KnowledgeBase
+from care_kb.robot import Kinematics
+from care_kb.sim.executor import Executor
+from care_kb.symbolic import GroundAction, apply_effects
+
+Array = np.ndarray
+
+READ_BACK_PERIOD = 0.1
+"""Seconds of simulated time between writes of the simulator's poses into the KB."""
+MAX_JOINT_STEP = 0.05
+"""Largest joint motion (rad) in one step: the IK never jumps across the workspace."""
+TOP_CANDIDATES = 3
+CANDIDATES_TRIED = 4
+"""How many of the nearest candidates may engage in one step (the rest are too far anyway)."""
+"""How many ranked candidates a step report carries."""
+DIRECT_GRASP_REACH = 0.04
+"""Direct mode: the grip closes on an object whose grasp frame is this close to the hand (m)."""
+
+
+@dataclass
+class _Active:
+    action: GroundAction
+    runner: ActivityRunner
+    bindings: dict[str, str] = field(default_factory=dict)
+
+
+class Controller:
+    """One robot, one simulated world, one KB: ``step(twist, dt)`` moves them together."""
+
+    def __init__(
+        self,
+        kb: KnowledgeBase,
+        sim: Executor,
+        kinematics: Kinematics,
+        engine: IntentionEngine,
+        *,
+        mode: str = "shared",
+        limits: SafetyLimits | None = None,
+    ) -> None:
+        if mode not in ("shared", "direct"):
+            raise ValueError(f"mode must be 'shared' or 'direct', got {mode!r}")
+        self.kb = kb
+        self.sim = sim
+        self.kin = kinematics
+        self.engine = engine
+        self.mode = mode
+        self.limits = limits or SafetyLimits()
+        self.command_filter = SafetyFilter(self.limits)
+        # What the constraints make of the command is limited, never rejected: a constraint
+        # may ask for a large turn (the grasp orientation), which the limits spread over steps.
+        self.frame_filter = SafetyFilter(replace(self.limits, max_command_norm=1e9))
+        self.view = SimWorldView(sim)
+        self.context = ActivityContext(self.view, kb)
+        self.q = sim.joint_positions()
+        self.ee = self.kin.fk(self.q)
+        self.t = 0.0
+        self.active: _Active | None = None
+        self._runners: dict[GroundAction, _Active] = {}
+        self._last_read_back = 0.0
+        self.completed: list[str] = []
+
+    # ------------------------------------------------------------------- stepping
+    def step(self, twist: Any, dt: float, grip: bool | None = None) -> StepReport:
+        self.t += dt
+        events: list[dict[str, Any]] = []
+        u, safety_events = self.command_filter.filter(twist, dt, self.t)
+        events += [e.to_dict() for e in safety_events]
+        commanded = apply_twist(self.ee, u, dt)
+        candidates: list[Candidate] = []
+        result: StepResult | None = None
+        if self.command_filter.holding:
+            target = self.ee  # deadman or rejected command: hold everything
+        elif self.mode == "shared":
+            candidates = self._choose(events)
+            target = commanded
+            if self.active is not None:
+                result = self.active.runner.step(commanded, self.ee)
+                target = result.frame
+        else:
+            target = commanded
+        target = self._limit_frame(target, dt, events)
+        self._move_to(target, events)
+        if result is not None:
+            self._run_skills(result, events)
+        if self.mode == "direct" and grip is not None:
+            self._direct_grip(grip, events)
+        self.sim.step(1)
+        if result is not None:
+            self._finish(result, events)
+        if self.t - self._last_read_back >= READ_BACK_PERIOD:
+            self.sim.read_back()
+            self._last_read_back = self.t
+        return self._report(u, commanded, candidates, result, events)
+
+    def _choose(self, events: list[dict[str, Any]]) -> list[Candidate]:
+        """Infer the activity while none has changed the world yet (thesis 4.1, 4.3).
+
+        The candidates are ranked by the distance to their focus; the active activity is the
+        nearest one whose first phase is entered (its phase-shift test passes), so a bottle
+        carried over the desk is not taken for "place it" while the user heads for the bowl.
+        An engaged activity that has not changed the world is dropped for a nearer one that
+        engages: the user moving elsewhere cancels it.
+        """
+        candidates = self.engine.candidates(ee=self.ee[:3, 3])
+        if self.active is not None and self.active.runner.latched:
+            return candidates
+        chosen: _Active | None = None
+        for candidate in candidates[:CANDIDATES_TRIED]:
+            active = self._runner_for(candidate.action)
+            if active.runner.phase > 0 or active.runner.ready():
+                chosen = active
+                break
+        if chosen is None and candidates:
+            chosen = self._runner_for(candidates[0].action)
+        if chosen is not None and (self.active is None or chosen.action != self.active.action):
+            events.append({"kind": "candidate", "t": self.t, "action": str(chosen.action)})
+            self._runners.pop(self.active.action, None) if self.active is not None else None
+        self.active = chosen
+        return candidates
+
+    def _runner_for(self, action: GroundAction) -> _Active:
+        active = self._runners.get(action)
+        if active is None or active.runner.cancelled or active.runner.done:
+            activity = activity_for(self.kb, action.name, action.args)
+            bindings = bind_parameters(action)
+            active = _Active(action, ActivityRunner(activity, bindings, self.context), bindings)
+            self._runners[action] = active
+        return active
+
+    def _limit_frame(self, target: Array, dt: float, events: list[dict[str, Any]]) -> Array:
+        twist = frame_twist(self.ee, target, dt)
+        limited, frame_events = self.frame_filter.filter(twist, dt, self.t)
+        events += [e.to_dict() for e in frame_events if e.kind != "deadman_hold"]
+        frame = apply_twist(self.ee, limited, dt)
+        frame, clamp_events = self.frame_filter.clamp_to_workspace(frame, self.t)
+        events += [e.to_dict() for e in clamp_events]
+        return frame
+
+    def _move_to(self, target: Array, events: list[dict[str, Any]]) -> None:
+        if np.allclose(target, self.ee, atol=1e-12):
+            return
+        result = self.kin.ik(target, seed=self.q, restarts=False)
+        if not result.success:
+            self.command_filter.hold(self.t, "ik_failure")
+            events.append({"kind": "ik_failure", "t": self.t, "message": result.message,
+                           "position_error": float(result.position_error)})
+            return
+        q = clamp_joint_step(self.q, result.q, MAX_JOINT_STEP)
+        self.sim.set_joint_targets(q)
+        self.q = q
+        self.ee = self.kin.fk(q)
+
+    # ------------------------------------------------------------------- skills
+    def _run_skills(self, result: StepResult, events: list[dict[str, Any]]) -> None:
+        assert self.active is not None
+        for skill in result.skills:
+            if skill.kind == "bind" and skill.object is not None:
+                self.sim.bind(skill.object)
+            elif skill.kind == "release":
+                self.sim.release()
+            events.append({"kind": "skill", "t": self.t, "skill": str(skill)})
+            self.active.runner.skill_done(skill)
+
+    def _finish(self, result: StepResult, events: list[dict[str, Any]]) -> None:
+        assert self.active is not None
+        action = self.active.action
+        if result.done:
+            self.sim.read_back()
+            self._last_read_back = self.t
+            apply_effects(self.kb, action)
+            self.completed.append(str(action))
+            events.append({"kind": "activity_done", "t": self.t, "action": str(action)})
+            self.active = None
+            self._runners.clear()  # the world changed: the candidates are new
+        elif result.cancelled:
+            events.append({"kind": "activity_cancelled", "t": self.t, "action": str(action)})
+            self._runners.pop(action, None)
+            self.active = None
+
+    # -------------------------------------------------------------- direct mode
+    def _direct_grip(self, grip: bool, events: list[dict[str, Any]]) -> None:
+        """The baseline's grasp button: close on the object at hand, or let go."""
+        held = self.sim.bound
+        if grip and held is None:
+            name = self._object_at_hand()
+            if name is None:
+                return
+            self.sim.bind(name)
+            self._apply_matching(name, ("pick", "grasp"), events)
+        elif not grip and held is not None:
+            self.sim.read_back()
+            self.sim.release()
+            self._apply_matching(held, ("place", "open-drawer", "close-drawer", "open-door"), events)
+
+    def _object_at_hand(self) -> str | None:
+        best, best_d = None, DIRECT_GRASP_REACH
+        for name in self.sim.objects:
+            if not self.kb.is_a(name, CARE.Graspable):
+                continue
+            pose = self.sim.object_pose(name)
+            for grasp in self.kb.grasps(name):
+                d = float(np.linalg.norm((pose @ grasp.frame)[:3, 3] - self.ee[:3, 3]))
+                if d < best_d:
+                    best, best_d = name, d
+        return best
+
+    def _apply_matching(self, name: str, actions: tuple[str, ...], events: list[dict[str, Any]]) -> None:
+        """Apply the effects of the nearest feasible action of ``actions`` involving ``name``."""
+        for candidate in self.engine.candidates(ee=self.ee[:3, 3]):
+            if candidate.action.name in actions and name in candidate.action.args:
+                apply_effects(self.kb, candidate.action)
+                self.completed.append(str(candidate.action))
+                events.append({"kind": "activity_done", "t": self.t, "action": str(candidate.action)})
+                return
+
+    # ------------------------------------------------------------------- report
+    def _report(self, u: Array, commanded: Array, candidates: list[Candidate],
+                result: StepResult | None, events: list[dict[str, Any]]) -> StepReport:
+        active = self.active
+        return StepReport(
+            t=self.t,
+            mode=self.mode,
+            command=np.asarray(u, dtype=float),
+            commanded=commanded,
+            ee_pose=self.ee.copy(),
+            q=self.q.copy(),
+            activity=str(active.action) if active else (events_action(events)),
+            bindings=dict(active.bindings) if active else {},
+            phase=result.phase if result is not None else 0,
+            phase_label=result.label if result is not None else "",
+            candidates=tuple(CandidateReport(str(c.action), float(c.distance))
+                             for c in candidates[:TOP_CANDIDATES]),
+            events=tuple(events),
+            held=self.sim.bound,
+        )
+
+
+def events_action(events: list[dict[str, Any]]) -> str | None:
+    """The action an activity_done event of this step names (the report still shows it)."""
+    for event in events:
+        if event.get("kind") == "activity_done":
+            return str(event["action"])
+    return None

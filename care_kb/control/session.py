@@ -1,0 +1,121 @@
+"""``care_kb.Session``: the Python API that teleop, tests and the evaluation all drive.
+
+    with Session.from_scene("pouring", mode="shared", seed=1) as s:
+        report = s.step([0.05, 0, 0, 0, 0, 0], dt=0.01)
+        s.world.query("ASK { world:bowl care:filled world:water }")
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from care_kb.control.controller import Controller
+from care_kb.control.report import StepReport
+from care_kb.control.safety import SafetyLimits
+from care_kb.errors import UserError
+from care_kb.inference import GeometricRegistry, IntentionEngine
+from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb.loading import scene_names
+from care_kb.robot import Kinematics, ik_reachability, load_robot
+from care_kb.sim.executor import Executor
+
+MODES = ("shared", "direct")
+
+
+Box = tuple[tuple[float, float, float], tuple[float, float, float]]
+
+
+def default_workspace(kb: KnowledgeBase, manipulator: str) -> Box:
+    """A box around the arm's base that the hand may not leave (metres, world frame)."""
+    x, y, z = (float(v) for v in kb.pose(manipulator)[:3, 3])
+    return (x - 0.35, y - 0.95, 0.05), (x + 1.05, y + 0.95, z + 1.25)
+
+
+class Session:
+    """A teleoperation session: a world, its simulation, the controller and the robot."""
+
+    def __init__(self, kb: KnowledgeBase, *, mode: str = "shared", headless: bool = True,
+                 seed: int = 0, limits: SafetyLimits | None = None, name: str = "") -> None:
+        if mode not in MODES:
+            raise UserError(f"unknown mode {mode!r}; expected one of: {', '.join(MODES)}")
+        manipulators = kb.instances(CARE.Manipulator)
+        if not manipulators:
+            raise UserError("the world has no manipulator (a care:Manipulator instance)")
+        self.name = name
+        self.mode = mode
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.manipulator = manipulators[0]
+        self._kb = kb
+        robot = load_robot(base_pose=kb.pose(self.manipulator))
+        self.kinematics = Kinematics(robot, seed=seed)
+        self.sim = Executor(kb, mode="kinematic", gui=not headless, robot=robot,
+                            manipulator=self.manipulator)
+        registry = GeometricRegistry.default()
+        registry.use_frame_reachability(ik_reachability(Kinematics(robot, seed=seed)))
+        self.engine = IntentionEngine(kb, manipulator=self.manipulator, registry=registry)
+        if limits is None:
+            limits = SafetyLimits(workspace=default_workspace(kb, self.manipulator))
+        self.controller = Controller(kb, self.sim, self.kinematics, self.engine, mode=mode, limits=limits)
+
+    @classmethod
+    def from_scene(cls, name_or_path: str | Path, mode: str = "shared", headless: bool = True,
+                   seed: int = 0, limits: SafetyLimits | None = None) -> Session:
+        """A built-in scene by name (``care-kb scenes``) or a world file by path."""
+        text = str(name_or_path)
+        if text in scene_names():
+            kb = KnowledgeBase.from_scene(text)
+        elif Path(text).suffix == ".ttl" or Path(text).exists():
+            kb = KnowledgeBase.from_file(text)
+        else:
+            raise UserError(f"unknown scene {text!r}; expected a world file or one of: "
+                            f"{', '.join(scene_names())}")
+        return cls(kb, mode=mode, headless=headless, seed=seed, limits=limits, name=Path(text).stem)
+
+    @property
+    def world(self) -> KnowledgeBase:
+        """The knowledge base: the single source of truth for the world state."""
+        return self._kb
+
+    @property
+    def t(self) -> float:
+        return self.controller.t
+
+    def step(self, twist: Any, dt: float = 0.01, grip: bool | None = None) -> StepReport:
+        """One control step with a 6-D twist (m/s, rad/s; None = no new command)."""
+        if not (dt > 0 and np.isfinite(dt)):
+            raise UserError(f"dt must be a positive number of seconds, got {dt!r}")
+        return self.controller.step(twist, dt, grip)
+
+    def close(self) -> None:
+        self.engine.close()
+        self.sim.close()
+
+    def __enter__(self) -> Session:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def observe(session: Session) -> Any:
+    """What a person watching the scene sees: object poses, what the hand holds, full
+    containers and open drawers — never the controller's activity or phase."""
+    from care_kb.devices.base import Observation
+
+    kb = session.world
+    sim = session.sim
+    filled = {c: kb.value(c, CARE.filled) is not None for c in kb.instances(CARE.Container)}
+    opened = {d: kb.value(d, CARE.open) is True for d in kb.instances(CARE.Articulated)}
+    ee = session.controller.ee
+    return Observation(
+        ee_position=ee[:3, 3].copy(),
+        objects={name: sim.object_pose(name) for name in sim.objects},
+        ee_pose=ee.copy(),
+        facts={"holding": sim.bound, "filled": filled, "open": opened},
+    )

@@ -1,0 +1,191 @@
+"""The tasks of the thesis's study (5.3) as a person would go about them, and their success tests.
+
+A task gives the scripted operator its sub-goals — functions of what a person sees (object
+poses, what the hand holds, whether a container is full or a drawer open) — and a success
+test on the simulator's geometry and the KB's facts. The operator never sees the controller:
+it aims at the object; the shared-autonomy constraints make the motion precise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from care_kb.devices.base import Observation
+from care_kb.devices.scripted import SubGoal
+from care_kb.errors import UserError
+from care_kb.kb import CARE, KnowledgeBase
+
+Array = np.ndarray
+Check = Callable[[KnowledgeBase, Any], bool]
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    scene: str
+    description: str
+    subgoals: Callable[[KnowledgeBase], list[SubGoal]]
+    success: Check
+
+
+def _holding(name: str) -> Callable[[Observation], bool]:
+    return lambda o: o.facts.get("holding") == name
+
+
+def _seen(o: Observation, fact: str, name: str) -> bool:
+    """A per-object fact a person sees (a full container, an open drawer)."""
+    table = o.facts.get(fact, {})
+    return bool(table.get(name)) if isinstance(table, dict) else False
+
+
+def _filled(name: str) -> Callable[[Observation], bool]:
+    return lambda o: _seen(o, "filled", name)
+
+
+def _not_holding(o: Observation) -> bool:
+    return o.facts.get("holding") is None
+
+
+def _above(name: str, dz: float) -> Callable[[Observation], Array]:
+    return lambda o: o.position_of(name) + np.array([0.0, 0.0, dz])
+
+
+def _grasp_point(kb: KnowledgeBase, name: str) -> Callable[[Observation], Array]:
+    """Where a person aims to take an object: its grasp height on the side facing them."""
+    grasp = kb.grasps(name)[0].frame
+    height = float(grasp[2, 3])
+    return lambda o: o.position_of(name) + np.array([0.0, 0.0, height])
+
+
+def _point_in(name: str, local: Array) -> Callable[[Observation], Array]:
+    return lambda o: (np.asarray(o.objects[name]) @ np.append(local, 1.0))[:3]
+
+
+# ------------------------------------------------------------------------ pick and place
+def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
+    spot = kb.pose("bottle")[:3, 3].copy()
+    spot[1] += 0.12
+    height = float(kb.grasps("bottle")[0].frame[2, 3])
+    return [
+        SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
+                label="reach bottle"),
+        SubGoal(lambda o: spot + [0.0, 0.0, height + 0.08], tolerance=0.02, dwell=0.1, label="carry"),
+        SubGoal(lambda o: spot + [0.0, 0.0, height - 0.02], done=_not_holding, label="put down"),
+        SubGoal(lambda o: spot + [-0.15, 0.0, height + 0.15], tolerance=0.03, label="retreat"),
+    ]
+
+
+def _pick_place_done(kb: KnowledgeBase, sim: Any) -> bool:
+    free = kb.value("robot_arm", CARE.free) is True
+    on_desk = free and (kb.iri("bottle"), CARE.on, kb.iri("desk")) in kb.graph
+    moved = abs(sim.object_pose("bottle")[1, 3] - kb.pose("bottle")[1, 3]) < 1e-3
+    upright = sim.object_pose("bottle")[2, 2] > 0.99
+    return bool(on_desk and moved and upright)
+
+
+# ------------------------------------------------------------------------------ pouring
+def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
+    home = kb.pose("bottle")[:3, 3].copy()
+    height = float(kb.grasps("bottle")[0].frame[2, 3])
+    return [
+        SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
+                label="reach bottle"),
+        SubGoal(lambda o: o.position_of("bottle") + [0.0, 0.0, 0.15], latch=True, tolerance=0.02,
+                dwell=0.1, label="lift"),
+        # Toward a point above the bowl, and on: the pour's angle comes from this command.
+        SubGoal(_above("bowl", 0.25), tolerance=0.001, done=_filled("bowl"), timeout=40.0,
+                label="pour into bowl"),
+        SubGoal(lambda o: home + [0.0, 0.0, height + 0.10], tolerance=0.02, dwell=0.1, label="carry back"),
+        SubGoal(lambda o: home + [0.0, 0.0, height - 0.02], done=_not_holding, label="put down"),
+        SubGoal(lambda o: home + [-0.15, 0.0, height + 0.15], tolerance=0.03, label="retreat"),
+    ]
+
+
+def _pour_done(kb: KnowledgeBase, sim: Any) -> bool:
+    filled = (kb.iri("bowl"), CARE.filled, kb.iri("water")) in kb.graph
+    placed = (kb.iri("bottle"), CARE.on, kb.iri("desk")) in kb.graph
+    upright = sim.object_pose("bottle")[2, 2] > 0.99
+    return bool(filled and placed and upright and sim.bound is None)
+
+
+# ------------------------------------------------------------------------------- wiping
+def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
+    roi = kb.roi("window")
+    assert roi is not None
+    p1, p2, p3 = roi
+    centre = p1 + 0.5 * (p2 - p1) + 0.5 * (p3 - p1)
+    normal = np.cross(p2 - p1, p3 - p1)
+    normal /= np.linalg.norm(normal)
+    toward_robot = -normal if normal[0] > 0 else normal  # the ROI is on the window's -x face
+    left, right = centre - 0.35 * (p2 - p1), centre + 0.35 * (p2 - p1)
+    home = kb.pose("wiper")[:3, 3].copy()
+    grasp_z = float(kb.grasps("wiper")[0].frame[2, 3])
+    into = -0.02 * toward_robot  # a person presses a little into the glass
+    return [
+        SubGoal(_point_in("wiper", kb.grasps("wiper")[0].frame[:3, 3] - [0.0, 0.0, 0.08]),
+                tolerance=0.005, done=_holding("wiper"), label="reach wiper"),
+        SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.12], latch=True, tolerance=0.02, dwell=0.1,
+                label="lift"),
+        SubGoal(_point_in("window", centre + 0.20 * toward_robot), tolerance=0.02, dwell=0.1,
+                label="approach"),
+        SubGoal(_point_in("window", left + into), tolerance=0.03, dwell=0.1, timeout=15.0, label="stroke 1"),
+        SubGoal(_point_in("window", right + into), tolerance=0.03, dwell=0.1, timeout=15.0, label="stroke 2"),
+        SubGoal(_point_in("window", right + 0.20 * toward_robot), tolerance=0.02, dwell=0.1, label="leave"),
+        SubGoal(lambda o: home + [0.0, 0.0, grasp_z + 0.08], tolerance=0.02, dwell=0.1, label="carry back"),
+        SubGoal(lambda o: home + [0.0, 0.0, grasp_z - 0.03], done=_not_holding, label="put down"),
+        SubGoal(lambda o: home + [0.0, 0.0, grasp_z + 0.15], tolerance=0.03, label="retreat"),
+    ]
+
+
+def _wipe_done(kb: KnowledgeBase, sim: Any) -> bool:
+    clean = kb.value("window", CARE.clean) is True
+    placed = (kb.iri("wiper"), CARE.on, kb.iri("table")) in kb.graph
+    return bool(clean and placed and sim.bound is None)
+
+
+# ------------------------------------------------------------------------------- drawer
+def _drawer_goals(kb: KnowledgeBase) -> list[SubGoal]:
+    closed = kb.relative_pose("drawer", CARE.handleClosed)
+    opened = kb.relative_pose("drawer", CARE.handleOpen)
+    assert closed is not None and opened is not None
+    grasp = kb.grasps("drawer")[0].frame[:3, 3]
+    pull = opened[:3, 3] + (grasp - closed[:3, 3])
+    beyond = pull + 0.02 * (pull - grasp) / np.linalg.norm(pull - grasp)  # a person pulls on
+    drawer0 = kb.pose("drawer")
+    return [
+        SubGoal(lambda o: (drawer0 @ np.append(closed[:3, 3] + [0.0, 0.0, 0.0], 1.0))[:3],
+                tolerance=0.005, done=_holding("drawer"), label="reach handle"),
+        SubGoal(lambda o: (drawer0 @ np.append(beyond, 1.0))[:3], tolerance=0.005,
+                done=lambda o: _seen(o, "open", "drawer"), timeout=30.0, label="pull open"),
+        SubGoal(lambda o: o.ee_position + [-0.10, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
+    ]
+
+
+def _drawer_done(kb: KnowledgeBase, sim: Any) -> bool:
+    return bool(kb.value("drawer", CARE.open) is True and sim.bound is None
+                and kb.value("robot_arm", CARE.free) is True)
+
+
+TASKS: dict[str, Task] = {
+    "pick-place": Task("pick-place", "pouring", "pick the bottle and place it 12 cm to the left",
+                       _pick_place_goals, _pick_place_done),
+    "pour": Task("pour", "pouring", "pick the bottle, pour into the bowl, place the bottle back",
+                 _pour_goals, _pour_done),
+    "wipe": Task("wipe", "wiping", "pick the wiper, two strokes across the window, place it back",
+                 _wipe_goals, _wipe_done),
+    "drawer": Task("drawer", "drawer", "grasp the drawer handle, open the drawer, release it",
+                   _drawer_goals, _drawer_done),
+}
+
+DEFAULT_TASK_OF_SCENE = {"pouring": "pour", "breakfast": "pick-place", "wiping": "wipe", "drawer": "drawer"}
+
+
+def task(name: str) -> Task:
+    try:
+        return TASKS[name]
+    except KeyError:
+        raise UserError(f"unknown task {name!r}; expected one of: {', '.join(TASKS)}") from None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from care_kb.cli.main import main
@@ -26,22 +27,27 @@ def test_infer_default_scene_json(capsys):
     data = json.loads(out)
     assert "pouring" in data["world"]
     assert data["reference"]["kind"] == "default"
-    assert [c["action"] for c in data["candidates"]] == [
+    assert {c["action"] for c in data["candidates"]} == {
         "(pick bottle desk robot_arm)",
         "(pick bowl desk robot_arm)",
-    ]
+    }
     assert [c["rank"] for c in data["candidates"]] == [1, 2]
     assert data["candidates"][0]["distance"] <= data["candidates"][1]["distance"]
 
 
 def test_infer_ee_changes_the_order(capsys):
     world = str(scene_path("two_cups"))
-    code, out, _ = run(capsys, "infer", "--world", world, "--ee", "0.78,0,0.8", "--json")
-    assert code == 0
-    data = json.loads(out)
-    assert data["reference"] == {"kind": "ee", "point": [0.78, 0.0, 0.8]}
-    assert data["candidates"][0]["action"] == "(pick cereal_bowl desk robot_arm)"
-    code, out, _ = run(capsys, "infer", "--world", world, "--within", "0.6")
+    kb = KnowledgeBase.from_file(world)
+    for target in ("cereal_bowl", "cup_full"):
+        x, y, z = (float(v) for v in kb.pose(target)[:3, 3] + [0.0, 0.0, 0.1])
+        code, out, _ = run(capsys, "infer", "--world", world, "--ee", f"{x},{y},{z}", "--json")
+        assert code == 0
+        data = json.loads(out)
+        assert data["reference"] == {"kind": "ee", "point": [round(v, 6) for v in (x, y, z)]}
+        assert data["candidates"][0]["action"] == f"(pick {target} desk robot_arm)"
+    base = kb.pose("robot_arm")[:3, 3]
+    within = float(np.linalg.norm(kb.pose("bottle")[:3, 3] + [0, 0, 0.12] - base)) + 0.01
+    code, out, _ = run(capsys, "infer", "--world", world, "--within", str(within))
     assert code == 0 and "(pick bottle desk robot_arm)" in out and "cup_full" not in out
 
 

@@ -166,14 +166,17 @@ def test_no_function_for_a_geometric_predicate_is_a_clear_error():
 def test_pour_targets_nearest_first_and_handle_targets():
     kb = KnowledgeBase.from_scene("two_cups")
     targets = pour_targets(kb, Fact(POUR_FRAME_REACHABLE, ("bottle", "cup_empty")))
-    assert np.allclose(targets[0].point, [0.62, -0.22, 0.72 + 0.16])
+    cup = kb.pose("cup_empty")[:3, 3]
+    assert np.allclose(targets[0].point, cup + np.array([0.0, 0.0, 0.16]))  # the cup's care:pouringFrame
     assert pour_targets(kb, Fact(POUR_FRAME_REACHABLE, ("bottle", "bottle"))) == []  # no pouring frame
     drawer = KnowledgeBase.from_scene("drawer")
     (t,) = handle_targets(drawer, Fact(HANDLE_REACHABLE, ("drawer",)))
     # the drawer faces -x (turned half about z): open handle 0.33 m out of its front face
-    assert np.allclose(t.point, [0.65 - 0.33, 0.0, 0.4])
+    front = drawer.pose("drawer")
+    assert np.allclose(front[:3, 0], [-1.0, 0.0, 0.0])
+    assert np.allclose(t.point, front[:3, 3] + [-0.33, 0.0, 0.0])
     grasp = drawer.grasps("drawer")[0].frame
-    closed_ee = drawer.pose("drawer") @ grasp
+    closed_ee = front @ grasp
     assert np.allclose(t.ee[:3, 3] - closed_ee[:3, 3], [-0.30, 0.0, 0.0])
     assert np.allclose(t.ee[:3, :3], closed_ee[:3, :3])
 
@@ -208,7 +211,12 @@ def test_without_a_check_geometric_edges_block():
 def test_within_restricts_the_start_objects():
     kb = KnowledgeBase.from_scene("two_cups")
     with IntentionEngine(kb) as engine:
-        # the bottle is 0.52 m from the base, the cups 0.67 m, the bowl 0.80 m
-        assert names(engine.feasible(within=0.6)) == ["(pick bottle desk robot_arm)"]
-        assert len(engine.feasible(within=0.7)) == 3
+        base = kb.pose("robot_arm")[:3, 3]
+        points = engine.live.points
+        d = {n: points.distance(n, base) for n in ("bottle", "cup_empty", "cup_full", "cereal_bowl")}
+        assert d["bottle"] < min(d["cup_empty"], d["cup_full"]) < d["cereal_bowl"]
+        cut = (d["bottle"] + min(d["cup_empty"], d["cup_full"])) / 2
+        assert names(engine.feasible(within=cut)) == ["(pick bottle desk robot_arm)"]
+        cut = (max(d["cup_empty"], d["cup_full"]) + d["cereal_bowl"]) / 2
+        assert len(engine.feasible(within=cut)) == 3
         assert len(engine.feasible()) == 4

@@ -206,24 +206,31 @@ def test_the_reach_graph_follows_the_base(monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(sync_module, "ground_facts", counting)
-    with IntentionEngine(kb, reach=0.7) as engine:
+    with IntentionEngine(kb, subscribe=False) as probe:
+        base = kb.pose(ARM)[:3, 3]
+        d = {n: probe.live.points.distance(n, base) for n in ("bottle", "cup_empty", "cup_full", "desk")}
+        bowl = probe.live.points.distance("cereal_bowl", base)
+    assert max(d.values()) < bowl
+    reach = (max(d.values()) + bowl) / 2  # everything on the desk but the bowl
+    calls.clear()
+    with IntentionEngine(kb, reach=reach) as engine:
         graph = engine.graph
-        assert "cereal_bowl" not in graph.objects  # 0.80 m from the base
+        assert "cereal_bowl" not in graph.objects
         assert {"bottle", "cup_empty", "cup_full", "desk", ARM, "water"} <= graph.objects
-        move(kb, ARM, (0.3, 0.0, 0.6))  # closer to the desk: the bowl enters reach
+        move(kb, ARM, tuple(base + np.array([0.3, 0.0, 0.0])))  # closer to the desk: the bowl enters reach
         assert engine.graph is graph  # followed, not rebuilt
         assert "cereal_bowl" in graph.objects
         assert calls == [None, {"cereal_bowl"}]
-        assert_same_as_fresh(kb, engine, reach=0.7)
-        move(kb, ARM, (-0.6, 0.0, 0.6))  # away: everything on the desk leaves reach
+        assert_same_as_fresh(kb, engine, reach=reach)
+        move(kb, ARM, tuple(base + np.array([-2.0, 0.0, 0.0])))  # away: everything on the desk leaves reach
         assert graph.objects == {ARM, "water", "juice", "coffee", "milk", "cereal"}
         assert graph.paths == {} and engine.feasible() == []
-        assert_same_as_fresh(kb, engine, reach=0.7)
-        move(kb, ARM, (0.0, 0.0, 0.6))
-        assert_same_as_fresh(kb, engine, reach=0.7)
-        move(kb, "cup_empty", (2.0, 0.0, 0.72))  # an object carried out of reach
+        assert_same_as_fresh(kb, engine, reach=reach)
+        move(kb, ARM, tuple(base))
+        assert_same_as_fresh(kb, engine, reach=reach)
+        move(kb, "cup_empty", (3.0, 0.0, 0.72))  # an object carried out of reach
         assert "cup_empty" not in graph.objects
-        assert_same_as_fresh(kb, engine, reach=0.7)
+        assert_same_as_fresh(kb, engine, reach=reach)
 
 
 def test_a_reach_needs_one_manipulator():
@@ -243,7 +250,7 @@ ops = st.one_of(
     st.tuples(
         st.just("add"),
         st.sampled_from(CLASSES),
-        st.floats(0.35, 0.95),
+        st.floats(0.35, 0.95),  # on the desk (x 0.3..1.0, y -0.6..0.6) or the night stand
         st.floats(-0.5, 0.5),
         st.booleans(),  # held (when the hand is free)
         st.sampled_from(CONTENTS),
@@ -252,7 +259,7 @@ ops = st.one_of(
     st.tuples(st.just("remove"), st.integers(0, 50)),
     st.tuples(st.just("opened"), st.booleans()),
     st.tuples(st.just("move"), st.integers(0, 50), st.floats(-0.4, 1.6), st.floats(-0.8, 0.8)),
-    st.tuples(st.just("base"), st.floats(-0.5, 0.6), st.floats(-0.6, 0.6)),
+    st.tuples(st.just("base"), st.floats(-0.4, 0.7), st.floats(-0.6, 0.6)),
 )
 
 

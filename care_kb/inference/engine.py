@@ -98,7 +98,7 @@ class IntentionEngine:
         if held is not None:
             frame = self.live.points.frame(held)
             if frame is not None:
-                return frame
+                return frame.copy()
         if ee is not None:
             q = np.asarray(ee, dtype=float)
             if q.shape == (4, 4):

@@ -23,10 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from rdflib import URIRef
 
-from care_kb.errors import UserError
-from care_kb.geometry import roi_distance_point
-from care_kb.kb import CARE, KnowledgeBase
+from care_kb.geometry import pose_from_xyz_quat, roi_distance_point
+from care_kb.kb import CARE, WORLD, KnowledgeBase
 
 Array = npt.NDArray[np.float64]
 
@@ -76,61 +76,111 @@ def shape_centre(kb: KnowledgeBase, name: str) -> Array | None:
     return np.array([0.0, 0.0, sz / 2])
 
 
+#: properties an instance may state itself to override its class's distance point
+POINT_PROPERTIES = (
+    CARE.distancePoint, CARE.shape, CARE.sizeX, CARE.sizeY, CARE.sizeZ, CARE.height,
+    CARE.frameAtCorner, CARE.toolframe, CARE.roiPoint1, CARE.roiPoint2, CARE.roiPoint3,
+)
+
+_OVERRIDES = frozenset(POINT_PROPERTIES)
+_POSE_KEYS = {CARE.x: 0, CARE.y: 1, CARE.z: 2, CARE.qx: 3, CARE.qy: 4, CARE.qz: 5, CARE.qw: 6}
+
+
+def read_world_pose(kb: KnowledgeBase, name: str) -> Array | None:
+    """The instance's pose by two triple lookups (None without one): cheaper than eight."""
+    node = kb.graph.value(WORLD[name], CARE.pose)
+    if node is None:
+        return None
+    return _pose_of_node(kb, node)
+
+
+def _pose_of_node(kb: KnowledgeBase, node: object) -> Array:
+    values = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    for p, o in kb.graph.predicate_objects(node):  # type: ignore[arg-type]
+        i = _POSE_KEYS.get(p)  # type: ignore[call-overload]
+        if i is not None:
+            values[i] = float(o)  # type: ignore[arg-type]
+    return pose_from_xyz_quat(values[:3], values[3:])
+
+
 class DistancePoints:
-    """Per-object distance-point rules and cached world geometry."""
+    """Per-object distance-point rules and cached world geometry.
+
+    Rules are cached per class (an instance that overrides one of :data:`POINT_PROPERTIES`
+    gets its own); poses are cached per object until :meth:`moved` drops them.
+    """
 
     def __init__(self, kb: KnowledgeBase) -> None:
         self.kb = kb
         self._specs: dict[str, PointSpec] = {}
+        self._class_specs: dict[URIRef, PointSpec] = {}
+        self._poses: dict[str, Array | None] = {}
         self._world: dict[str, Array | None] = {}  # world point, or world ROI points
-        self._frames: dict[str, Array | None] = {}  # world frame origin
 
     def learn(self, names: Iterable[str]) -> None:
-        """Read the rules of these objects now (at creation / when objects are added)."""
+        """Read the rules and poses of these objects now (at creation / when added)."""
+        names = list(names)
         for name in names:
-            self._specs[name] = point_spec(self.kb, name)
+            self._specs[name] = self._read_spec(name)
             self._world.pop(name, None)
-            self._frames.pop(name, None)
+        self.preload(names)
+
+    def preload(self, names: Iterable[str]) -> None:
+        """Read the poses of these objects in one pass over the pose triples."""
+        wanted = set(names)
+        for name in wanted:
+            self._poses[name] = None
+            self._world.pop(name, None)
+        prefix = str(WORLD)
+        for s, _, node in self.kb.graph.triples((None, CARE.pose, None)):
+            text = str(s)
+            if text.startswith(prefix) and text[len(prefix) :] in wanted:
+                self._poses[text[len(prefix) :]] = _pose_of_node(self.kb, node)
+
+    def _read_spec(self, name: str) -> PointSpec:
+        if _OVERRIDES.intersection(self.kb.graph.predicates(WORLD[name])):
+            return point_spec(self.kb, name)
+        cls = self.kb.class_of(name)
+        spec = self._class_specs.get(cls)
+        if spec is None:
+            spec = self._class_specs[cls] = point_spec(self.kb, name)
+        return spec
 
     def forget(self, name: str) -> None:
         self._specs.pop(name, None)
         self._world.pop(name, None)
-        self._frames.pop(name, None)
+        self._poses.pop(name, None)
 
     def moved(self, names: Iterable[str]) -> None:
         """These objects' poses changed: drop their cached world geometry."""
         for name in names:
             self._world.pop(name, None)
-            self._frames.pop(name, None)
+            self._poses.pop(name, None)
 
     def spec(self, name: str) -> PointSpec:
         spec = self._specs.get(name)
         if spec is None:
-            spec = self._specs[name] = point_spec(self.kb, name)
+            spec = self._specs[name] = self._read_spec(name)
         return spec
 
-    def _pose(self, name: str) -> Array | None:
-        if not self.kb.has_instance(name):
-            return None
-        try:
-            return self.kb.pose(name)
-        except UserError:  # an object without a pose (a content): nowhere
-            return None
+    def pose(self, name: str) -> Array | None:
+        """The object's pose (cached; None if it has no pose). Do not modify it."""
+        if name in self._poses:
+            return self._poses[name]
+        T = read_world_pose(self.kb, name)
+        self._poses[name] = T
+        return T
 
     def frame(self, name: str) -> Array | None:
         """The object's frame origin in the world (None if it has no pose)."""
-        if name in self._frames:
-            return self._frames[name]
-        T = self._pose(name)
-        origin = None if T is None else T[:3, 3].copy()
-        self._frames[name] = origin
-        return origin
+        T = self.pose(name)
+        return None if T is None else T[:3, 3]
 
     def _world_data(self, name: str) -> Array | None:
         if name in self._world:
             return self._world[name]
         spec = self.spec(name)
-        T = self._pose(name)
+        T = self.pose(name)
         data: Array | None
         if T is None:
             data = None

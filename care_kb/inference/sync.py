@@ -27,7 +27,7 @@ from rdflib import RDF, BNode, URIRef
 
 from care_kb.errors import UserError
 from care_kb.inference.graph import IntentionGraph
-from care_kb.inference.points import DistancePoints
+from care_kb.inference.points import POINT_PROPERTIES, DistancePoints
 from care_kb.inference.roles import ActionRoles, read_roles
 from care_kb.kb import CARE, WORLD, Change, KnowledgeBase
 from care_kb.symbolic.domain import Domain, domain
@@ -41,12 +41,7 @@ MANIPULATOR_TYPE = "manipulator"
 
 _WORLD = str(WORLD)
 _POSE_VALUES = frozenset({CARE.x, CARE.y, CARE.z, CARE.qx, CARE.qy, CARE.qz, CARE.qw})
-#: instance-level overrides that change an object's distance point
-_POINT_PROPS = frozenset({
-    CARE.distancePoint, CARE.shape, CARE.sizeX, CARE.sizeY, CARE.sizeZ, CARE.height,
-    CARE.radius, CARE.frameAtCorner, CARE.toolframe, CARE.roiPoint1, CARE.roiPoint2,
-    CARE.roiPoint3,
-})
+_POINT_PROPS = frozenset(POINT_PROPERTIES)
 
 
 def _name(node: Any) -> str | None:

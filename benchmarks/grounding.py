@@ -13,6 +13,7 @@ Cases (one JSON object per line with ``--json``):
   ``GROUNDING`` compiler + mapping back) measured in the same run: ``speedup`` = baseline
   median / median. ``actions`` is our count; ``baseline_actions`` unified-planning's (it keeps
   self-pours, drops pours from closed bottles: see :mod:`care_kb.symbolic.grounding`);
+  ``agree`` says both give the same set once its static simplifications are applied;
 * ``world_<n>/problem`` — problem generation on the generated world.
 
 Generated worlds come from ``benchmarks/worlds.py`` (``make_world(n, seed)``: tables with
@@ -43,7 +44,7 @@ from care_kb.kb import KnowledgeBase
 from care_kb.kb.loading import scene_names
 from care_kb.symbolic.domain import domain
 from care_kb.symbolic.facts import state
-from care_kb.symbolic.grounding import ground, ground_with_up
+from care_kb.symbolic.grounding import as_up_grounds, ground, ground_with_up, is_meaningful, normalised
 from care_kb.symbolic.problem import make_problem
 
 
@@ -87,6 +88,10 @@ def ground_case(case: str, kb: KnowledgeBase, n: int, n_baseline: int, as_json: 
     samples, actions = timed(lambda: ground(kb), n)
     base_samples, base_actions = timed(lambda: ground_with_up(kb), n_baseline)
     ours, theirs = stats(samples), stats(base_samples)
+    # the same set once unified-planning's static simplifications are applied (and its
+    # meaningless self-pours dropped): tests/test_symbolic_grounding.py checks it on scenes
+    up_view = {normalised(a) for a in base_actions if is_meaningful(a)}
+    agree = set(as_up_grounds(actions, state(kb))) == up_view
     emit(
         {
             "case": case,
@@ -99,6 +104,7 @@ def ground_case(case: str, kb: KnowledgeBase, n: int, n_baseline: int, as_json: 
             "baseline_p99_ms": theirs["p99_ms"],
             "baseline_actions": len(base_actions),
             "speedup": round(theirs["median_ms"] / ours["median_ms"], 1),
+            "agree": agree,
             **extra,
         },
         as_json,

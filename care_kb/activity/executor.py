@@ -162,6 +162,11 @@ class ActivityRunner:
     def latched(self) -> bool:
         return self.world_changed or self._autonomous_started
 
+    def ready(self) -> bool:
+        """Whether the first phase would be entered now: the controller's test of which of
+        several candidate activities the user is engaging in. Changes no state."""
+        return bool(self._phases) and self._test(1)
+
     # ------------------------------------------------------------------ stepping
     def skill_done(self, skill: Skill | None = None) -> None:
         """The executor finished ``skill`` (None: every pending skill). The world changed."""

@@ -113,29 +113,48 @@ def _pour_done(kb: KnowledgeBase, sim: Any) -> bool:
 
 
 # ------------------------------------------------------------------------------- wiping
+def _tool_at(kb: KnowledgeBase, tool: str, where: Callable[[Observation], Array]) -> Callable[[Observation], Array]:
+    """Move the hand so that the held tool's working edge goes to ``where``: a person watches
+    the blade, not the palm (the offset between them is seen, not known)."""
+    toolframe = kb.relative_pose(tool, CARE.toolframe)
+    assert toolframe is not None
+
+    def target(o: Observation) -> Array:
+        edge = (np.asarray(o.objects[tool]) @ toolframe)[:3, 3]
+        return where(o) - (edge - o.ee_position)
+
+    return target
+
+
 def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
     roi = kb.roi("window")
     assert roi is not None
     p1, p2, p3 = roi
-    centre = p1 + 0.5 * (p2 - p1) + 0.5 * (p3 - p1)
+    centre = p1 + 0.5 * (p2 - p1) + 0.6 * (p3 - p1)
     normal = np.cross(p2 - p1, p3 - p1)
     normal /= np.linalg.norm(normal)
     toward_robot = -normal if normal[0] > 0 else normal  # the ROI is on the window's -x face
-    left, right = centre - 0.35 * (p2 - p1), centre + 0.35 * (p2 - p1)
+    left, right = centre - 0.25 * (p2 - p1), centre + 0.25 * (p2 - p1)
     home = kb.pose("wiper")[:3, 3].copy()
     grasp_z = float(kb.grasps("wiper")[0].frame[2, 3])
     into = -0.02 * toward_robot  # a person presses a little into the glass
+    blade = _tool_at  # shorthand
     return [
         SubGoal(_point_in("wiper", kb.grasps("wiper")[0].frame[:3, 3] - [0.0, 0.0, 0.08]),
                 tolerance=0.005, done=_holding("wiper"), label="reach wiper"),
-        SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.12], latch=True, tolerance=0.02, dwell=0.1,
+        SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.15], latch=True, tolerance=0.02, dwell=0.1,
                 label="lift"),
-        SubGoal(_point_in("window", centre + 0.20 * toward_robot), tolerance=0.02, dwell=0.1,
-                label="approach"),
-        SubGoal(_point_in("window", left + into), tolerance=0.03, dwell=0.1, timeout=15.0, label="stroke 1"),
-        SubGoal(_point_in("window", right + into), tolerance=0.03, dwell=0.1, timeout=15.0, label="stroke 2"),
-        SubGoal(_point_in("window", right + 0.20 * toward_robot), tolerance=0.02, dwell=0.1, label="leave"),
-        SubGoal(lambda o: home + [0.0, 0.0, grasp_z + 0.08], tolerance=0.02, dwell=0.1, label="carry back"),
+        SubGoal(blade(kb, "wiper", _point_in("window", left + 0.15 * toward_robot)), tolerance=0.02,
+                dwell=0.1, label="approach"),
+        SubGoal(blade(kb, "wiper", _point_in("window", left + into)), tolerance=0.03, dwell=0.2,
+                timeout=15.0, label="touch"),
+        SubGoal(blade(kb, "wiper", _point_in("window", right + into)), tolerance=0.03, dwell=0.1,
+                timeout=15.0, label="stroke 1"),
+        SubGoal(blade(kb, "wiper", _point_in("window", left + into)), tolerance=0.03, dwell=0.1,
+                timeout=15.0, label="stroke 2"),
+        SubGoal(blade(kb, "wiper", _point_in("window", left + 0.20 * toward_robot)), tolerance=0.02,
+                dwell=0.1, label="leave"),
+        SubGoal(lambda o: home + [0.0, 0.0, grasp_z + 0.10], tolerance=0.02, dwell=0.1, label="carry back"),
         SubGoal(lambda o: home + [0.0, 0.0, grasp_z - 0.03], done=_not_holding, label="put down"),
         SubGoal(lambda o: home + [0.0, 0.0, grasp_z + 0.15], tolerance=0.03, label="retreat"),
     ]
@@ -149,18 +168,24 @@ def _wipe_done(kb: KnowledgeBase, sim: Any) -> bool:
 
 # ------------------------------------------------------------------------------- drawer
 def _drawer_goals(kb: KnowledgeBase) -> list[SubGoal]:
+    """A person comes at the handle from the front, then pulls it out along the drawer."""
     closed = kb.relative_pose("drawer", CARE.handleClosed)
     opened = kb.relative_pose("drawer", CARE.handleOpen)
     assert closed is not None and opened is not None
-    grasp = kb.grasps("drawer")[0].frame[:3, 3]
-    pull = opened[:3, 3] + (grasp - closed[:3, 3])
-    beyond = pull + 0.02 * (pull - grasp) / np.linalg.norm(pull - grasp)  # a person pulls on
+    out = opened[:3, 3] - closed[:3, 3]
+    out /= np.linalg.norm(out)  # the pulling direction, in the drawer frame
+    handle = closed[:3, 3]
+    beyond = opened[:3, 3] + 0.12 * out  # a person pulls on past the end, the fixture stops it
     drawer0 = kb.pose("drawer")
+
+    def at(local: Array) -> Callable[[Observation], Array]:
+        return lambda o: (drawer0 @ np.append(local, 1.0))[:3]
+
     return [
-        SubGoal(lambda o: (drawer0 @ np.append(closed[:3, 3] + [0.0, 0.0, 0.0], 1.0))[:3],
-                tolerance=0.005, done=_holding("drawer"), label="reach handle"),
-        SubGoal(lambda o: (drawer0 @ np.append(beyond, 1.0))[:3], tolerance=0.005,
-                done=lambda o: _seen(o, "open", "drawer"), timeout=30.0, label="pull open"),
+        SubGoal(at(handle + 0.22 * out), tolerance=0.03, dwell=0.1, label="in front of handle"),
+        SubGoal(at(handle + 0.06 * out), tolerance=0.003, done=_holding("drawer"), label="reach handle"),
+        SubGoal(at(beyond), tolerance=0.003, done=lambda o: _seen(o, "open", "drawer"), timeout=30.0,
+                label="pull open"),
         SubGoal(lambda o: o.ee_position + [-0.10, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]
 

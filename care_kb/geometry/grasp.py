@@ -129,23 +129,35 @@ def interpolated_grasp_point(
     return np.asarray(o + h * a + d_gf * direction, dtype=float)
 
 
+ARRIVED = 1e-4
+"""Within this distance (m) of its target a fixture has arrived: the line's direction is
+undefined there, so the approach direction decides what is a command away."""
+
+
 def fixture_step(
-    current: npt.ArrayLike, target: npt.ArrayLike, commanded_displacement: npt.ArrayLike
+    current: npt.ArrayLike,
+    target: npt.ArrayLike,
+    commanded_displacement: npt.ArrayLike,
+    approach: npt.ArrayLike | None = None,
 ) -> Array:
     """One step of the virtual fixture on the line to ``target`` — ERRATA for (28)–(30).
 
     With ``û`` the unit direction from ``current`` to ``target`` and ``d`` the commanded
     displacement: if ``d·û ≥ 0`` the new position is ``p + min(d·û, ‖target − p‖)·û`` (the
     command projected on the line, never past the target); if ``d·û < 0`` (a command away
-    from the target) it passes through unprojected, ``p + d``, so the user can cancel. At the
-    target (no direction) every command is treated as leaving and passes through.
+    from the target) it passes through unprojected, ``p + d``, so the user can cancel. Once
+    arrived (within :data:`ARRIVED`) the line has no direction: with an ``approach``
+    direction (the way the hand came in, e.g. a grasp's z axis) a command along it holds the
+    hand at the target and one against it leaves; without one, every command leaves.
     ``current`` and ``target`` may be poses or positions; the new position is returned.
     """
     p = point(current, "current")
     delta = point(target, "target") - p
     d = vec3(commanded_displacement, "commanded_displacement")
     dist = float(np.linalg.norm(delta))
-    if dist < EPS:
+    if dist < ARRIVED:
+        if approach is not None and float(d @ vec3(approach, "approach")) >= 0.0:
+            return point(target, "target")
         return np.asarray(p + d, dtype=float)
     u = delta / dist
     s = float(d @ u)

@@ -41,7 +41,8 @@ def grasp_fixture(ctx: ActivityContext, args: Sequence[Any], commanded: Array, c
     assert isinstance(obj, ObjectArg) and isinstance(grasps, GraspSetArg)
     _, G = target_grasp(obj.world(ctx), grasps, current, _axis(axis))
     out = np.array(commanded, dtype=float)
-    out[:3, 3] = fixture_step(current, G, commanded[:3, 3] - current[:3, 3])
+    # Once there, pushing on along the grasp's approach axis (palm z) holds the hand.
+    out[:3, 3] = fixture_step(current, G, commanded[:3, 3] - current[:3, 3], approach=G[:3, 2])
     return out
 
 

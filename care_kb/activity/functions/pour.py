@@ -36,6 +36,8 @@ Array = np.ndarray
 POUR_GAIN = 5.0
 #: Radians per control step of the autonomous return upright.
 RETURN_STEP = 0.05
+#: Upright within this tilt (rad): the IK solves rotations to 1e-5 rad, so exact zero never comes.
+UPRIGHT_TOLERANCE = 1e-3
 
 
 def _rotation_vector(R: Array) -> Array:
@@ -113,7 +115,7 @@ def frame_above_toolframe(ctx: ActivityContext, args: Sequence[Any]) -> float:
 def _upright_finished(ctx: ActivityContext, args: Sequence[Any], current: Array) -> bool:
     src, up = args
     assert isinstance(up, UprightArg)
-    return tilt_from_upright(src.world(ctx), up.up_local)[0] <= 1e-9
+    return tilt_from_upright(src.world(ctx), up.up_local)[0] <= UPRIGHT_TOLERANCE
 
 
 @REGISTRY.geometric("return_upright")
@@ -126,7 +128,7 @@ def return_upright(ctx: ActivityContext, args: Sequence[Any], commanded: Array, 
     assert isinstance(src, ObjectArg) and isinstance(up, UprightArg)
     F = src.world(ctx)
     angle, k = tilt_from_upright(F, up.up_local)
-    if angle <= 1e-9:
+    if angle <= UPRIGHT_TOLERANCE:
         return np.array(current, dtype=float)
     g = grip(ctx, src.name, current)
     return hand_for(rotate_about_line(F, F[:3, 3], k, min(angle, RETURN_STEP)), g)

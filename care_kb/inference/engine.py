@@ -45,6 +45,7 @@ class IntentionEngine:
         self.registry = registry if registry is not None else GeometricRegistry.default()
         self.live = LiveGraph(kb, reach=reach, manipulator=manipulator, subscribe=subscribe)
         self.registry.require(self.live.dom.geometric)
+        self.live.listeners.append(self.registry.forget)
         self._check = self.registry.bind(kb)
         self._starts: dict[float, tuple[list[str], int]] = {}
 

@@ -58,19 +58,72 @@ class Target:
     ee: Array
 
 
-Targets = Callable[[KnowledgeBase, Fact], list[Target]]
+@dataclass(frozen=True)
+class LocalFrames:
+    """An object's class-level frames, relative to the object (read once, then cached)."""
+
+    pouring: tuple[Array, ...]
+    toolframe: Array
+    upright: Array  # 3×3
+    grasps: tuple[Array, ...]
+    handle_open: Array | None
+    handle_closed: Array | None
+    hinge_point: Array | None
+    hinge_axis: Array | None
+    open_angle: float | None
+
+
+def local_frames(kb: KnowledgeBase, name: str) -> LocalFrames:
+    """Read an object's class-level frames from the ODB (typed accessors, no SPARQL)."""
+    tool = kb.relative_pose(name, CARE.toolframe)
+    up = kb.relative_pose(name, CARE.upright)
+    angle = kb.value(name, CARE.openAngle)
+    return LocalFrames(
+        pouring=tuple(read_pose(kb.graph, node) for node in kb.values(name, CARE.pouringFrame)),
+        toolframe=np.eye(4) if tool is None else tool,
+        upright=np.eye(3) if up is None else up[:3, :3],
+        grasps=tuple(g.frame for g in kb.grasps(name)) or (np.eye(4),),
+        handle_open=kb.relative_pose(name, CARE.handleOpen),
+        handle_closed=kb.relative_pose(name, CARE.handleClosed),
+        hinge_point=kb.relative_vector(name, CARE.hingePoint),
+        hinge_axis=kb.relative_vector(name, CARE.hingeAxis),
+        open_angle=None if angle is None else float(angle),
+    )
+
+
+Frames = Callable[[KnowledgeBase, str], LocalFrames]
+
+
+class FrameCache:
+    """:func:`local_frames` per object, kept until :meth:`forget` (objects removed or edited)."""
+
+    def __init__(self) -> None:
+        self._data: dict[str, LocalFrames] = {}
+
+    def __call__(self, kb: KnowledgeBase, name: str) -> LocalFrames:
+        found = self._data.get(name)
+        if found is None:
+            found = self._data[name] = local_frames(kb, name)
+        return found
+
+    def forget(self, names: Iterable[str]) -> None:
+        for name in names:
+            self._data.pop(name, None)
+
+
+Points = Callable[[KnowledgeBase, Fact, Frames], list[Array]]
+Targets = Callable[[KnowledgeBase, Fact, Frames], list[Target]]
 
 
 # --------------------------------------------------------------------------- targets
-def _poses(kb: KnowledgeBase, name: str, prop: object) -> list[Array]:
-    return [read_pose(kb.graph, node) for node in kb.values(name, prop)]  # type: ignore[arg-type]
+def pour_points(kb: KnowledgeBase, fact: Fact, frames: Frames = local_frames) -> list[Array]:
+    """``(pour-frame-reachable src goal)``: the goal's pouring frames (world points)."""
+    goal = fact.args[1]
+    T = kb.pose(goal)
+    return [T[:3, :3] @ P[:3, 3] + T[:3, 3] for P in frames(kb, goal).pouring]
 
 
-def _grasp_frames(kb: KnowledgeBase, name: str) -> list[Array]:
-    return [g.frame for g in kb.grasps(name)] or [np.eye(4)]
-
-
-def pour_targets(kb: KnowledgeBase, fact: Fact) -> list[Target]:
+def pour_targets(kb: KnowledgeBase, fact: Fact, frames: Frames = local_frames) -> list[Target]:
     """``(pour-frame-reachable src goal)``: the goal's pouring frames, nearest the bottle first.
 
     Each target's point is a pouring frame of the goal (where the bottle's toolframe goes);
@@ -79,30 +132,26 @@ def pour_targets(kb: KnowledgeBase, fact: Fact) -> list[Target]:
     """
     src, goal = fact.args
     goal_pose = kb.pose(goal)
-    frames = [goal_pose @ pf for pf in _poses(kb, goal, CARE.pouringFrame)]
-    if not frames:
+    g_local, s_local = frames(kb, goal), frames(kb, src)
+    targets_world = [goal_pose @ P for P in g_local.pouring]
+    if not targets_world:
         return []
     bottle = kb.pose(src)
-    tool = kb.relative_pose(src, CARE.toolframe)
-    tool = np.eye(4) if tool is None else tool
-    up = kb.relative_pose(src, CARE.upright)
-    up_rot = np.eye(3) if up is None else up[:3, :3]
+    tool = s_local.toolframe
     rim_now = (bottle @ tool)[:3, 3]
-    goal_tool = kb.relative_pose(goal, CARE.toolframe)
-    goal_rim = (goal_pose @ (np.eye(4) if goal_tool is None else goal_tool))[:3, 3]
-    frames.sort(key=lambda P: float(np.linalg.norm(P[:3, 3] - rim_now)))
-    grasps = _grasp_frames(kb, src)
+    goal_rim = (goal_pose @ g_local.toolframe)[:3, 3]
+    targets_world.sort(key=lambda P: float(np.linalg.norm(P[:3, 3] - rim_now)))
+    axis = pour_axis(bottle, goal_pose, goal_rim)
     targets: list[Target] = []
-    for P in frames:
+    for P in targets_world:
         p = P[:3, 3]
-        upright_bottle = make_pose(up_rot, p - up_rot @ tool[:3, 3])
-        axis = pour_axis(bottle, goal_pose, goal_rim)
+        upright_bottle = make_pose(s_local.upright, p - s_local.upright @ tool[:3, 3])
         tilted = rotate_about_line(upright_bottle, p, axis, POUR_TILT)
-        targets.extend(Target(p.copy(), tilted @ G) for G in grasps)
+        targets.extend(Target(p.copy(), tilted @ G) for G in s_local.grasps)
     return targets
 
 
-def handle_targets(kb: KnowledgeBase, fact: Fact) -> list[Target]:
+def handle_targets(kb: KnowledgeBase, fact: Fact, frames: Frames = local_frames) -> list[Target]:
     """``(handle-reachable a)``: the hand at the handle's open position.
 
     A drawer: its ``care:handleOpen`` (relative to the closed frame), the grasp moved with it.
@@ -111,36 +160,40 @@ def handle_targets(kb: KnowledgeBase, fact: Fact) -> list[Target]:
     """
     (name,) = fact.args
     T = kb.pose(name)
-    grasps = _grasp_frames(kb, name)
-    opened = kb.relative_pose(name, CARE.handleOpen)
-    if opened is not None:
-        closed = kb.relative_pose(name, CARE.handleClosed)
-        shift = opened @ invert(closed) if closed is not None else opened
-        return [Target((T @ opened)[:3, 3], T @ shift @ G) for G in grasps]
-    tool = kb.relative_pose(name, CARE.toolframe)
-    tool = np.eye(4) if tool is None else tool
-    hinge = kb.relative_vector(name, CARE.hingePoint)
-    axis = kb.relative_vector(name, CARE.hingeAxis)
-    angle = kb.value(name, CARE.openAngle)
-    if hinge is not None and axis is not None and angle is not None:
-        h = T[:3, :3] @ hinge + T[:3, 3]
-        a = T[:3, :3] @ axis
-        knob = rotate_about_line(T @ tool, h, a, float(angle))
-        return [Target(knob[:3, 3], rotate_about_line(T @ G, h, a, float(angle))) for G in grasps]
-    return [Target((T @ tool)[:3, 3], T @ G) for G in grasps]
+    f = frames(kb, name)
+    if f.handle_open is not None:
+        shift = f.handle_open @ invert(f.handle_closed) if f.handle_closed is not None else f.handle_open
+        return [Target((T @ f.handle_open)[:3, 3], T @ shift @ G) for G in f.grasps]
+    if f.hinge_point is not None and f.hinge_axis is not None and f.open_angle is not None:
+        h = T[:3, :3] @ f.hinge_point + T[:3, 3]
+        a = T[:3, :3] @ f.hinge_axis
+        knob = rotate_about_line(T @ f.toolframe, h, a, f.open_angle)
+        return [Target(knob[:3, 3], rotate_about_line(T @ G, h, a, f.open_angle)) for G in f.grasps]
+    return [Target((T @ f.toolframe)[:3, 3], T @ G) for G in f.grasps]
 
 
-#: Targets of the geometric predicates this module knows.
+def handle_points(kb: KnowledgeBase, fact: Fact, frames: Frames = local_frames) -> list[Array]:
+    """``(handle-reachable a)``: the handle's open position (world point)."""
+    return [t.point for t in handle_targets(kb, fact, frames)[:1]]
+
+
+#: Points and end-effector targets of the geometric predicates this module knows.
+POINTS: dict[str, Points] = {POUR_FRAME_REACHABLE: pour_points, HANDLE_REACHABLE: handle_points}
 TARGETS: dict[str, Targets] = {POUR_FRAME_REACHABLE: pour_targets, HANDLE_REACHABLE: handle_targets}
 
 
 # ------------------------------------------------------------------------- functions
-def acting_manipulator(kb: KnowledgeBase, name: str) -> str:
-    """The manipulator holding ``name``, else the world's only manipulator."""
+def acting_manipulator(kb: KnowledgeBase, name: str, arms: list[str] | None = None) -> str:
+    """The world's only manipulator, else the one holding ``name``.
+
+    ``arms``: the world's manipulators, if the caller knows them (they are looked up otherwise).
+    """
+    arms = kb.instances(CARE.Manipulator) if arms is None else arms
+    if len(arms) == 1:
+        return arms[0]
     holder = kb.graph.value(WORLD[name], CARE.bound)
     if isinstance(holder, URIRef):
         return local_name(holder)
-    arms = kb.instances(CARE.Manipulator)
     if len(arms) != 1:
         raise UserError(
             f"cannot tell which manipulator acts on {name}: the world has "
@@ -152,15 +205,26 @@ def acting_manipulator(kb: KnowledgeBase, name: str) -> str:
 class WithinReach:
     """Distance-based reachability: a target point within ``radius`` of the acting arm's base."""
 
-    def __init__(self, targets: Targets, radius: float = DEFAULT_REACH) -> None:
-        self.targets = targets
+    def __init__(self, points: Points, radius: float = DEFAULT_REACH) -> None:
+        self.points = points
         self.radius = float(radius)
+        self.frames = FrameCache()
+        self._arms: list[str] | None = None  # the world's manipulators, until objects change
 
     def __call__(self, kb: KnowledgeBase, fact: Fact) -> bool:
-        base = kb.pose(acting_manipulator(kb, fact.args[0]))[:3, 3]
-        return any(
-            float(np.linalg.norm(t.point - base)) <= self.radius for t in self.targets(kb, fact)
-        )
+        if self._arms is None:
+            self._arms = kb.instances(CARE.Manipulator)
+        base = kb.pose(acting_manipulator(kb, fact.args[0], self._arms))[:3, 3]
+        r2 = self.radius * self.radius
+        for p in self.points(kb, fact, self.frames):
+            d = p - base
+            if float(d @ d) <= r2:
+                return True
+        return False
+
+    def forget(self, names: Iterable[str]) -> None:
+        self.frames.forget(names)
+        self._arms = None
 
 
 class FramesReachable:
@@ -169,9 +233,13 @@ class FramesReachable:
     def __init__(self, targets: Targets, reachable: FrameReachability) -> None:
         self.targets = targets
         self.reachable = reachable
+        self.frames = FrameCache()
 
     def __call__(self, kb: KnowledgeBase, fact: Fact) -> bool:
-        return any(self.reachable(t.ee) for t in self.targets(kb, fact))
+        return any(self.reachable(t.ee) for t in self.targets(kb, fact, self.frames))
+
+    def forget(self, names: Iterable[str]) -> None:
+        self.frames.forget(names)
 
 
 # -------------------------------------------------------------------------- registry
@@ -186,8 +254,8 @@ class GeometricRegistry:
     def default(cls, radius: float = DEFAULT_REACH) -> GeometricRegistry:
         """The distance-based functions for the domain's geometric predicates."""
         registry = cls()
-        for predicate, targets in TARGETS.items():
-            registry.register(predicate, WithinReach(targets, radius))
+        for predicate, points in POINTS.items():
+            registry.register(predicate, WithinReach(points, radius))
         return registry
 
     def register(self, predicate: str, fn: GeometricFn) -> None:
@@ -218,6 +286,13 @@ class GeometricRegistry:
                 f"no function registered for geometric predicate(s) {', '.join(missing)}; "
                 "register one with GeometricRegistry.register(predicate, fn)"
             )
+
+    def forget(self, names: Iterable[str]) -> None:
+        """Objects removed, added or edited: functions that cache per object (``forget``) drop them."""
+        for fn in self._fns.values():
+            forget = getattr(fn, "forget", None)
+            if forget is not None:
+                forget(names)
 
     def evaluate(self, kb: KnowledgeBase, fact: Fact) -> bool:
         fn = self._fns.get(fact.predicate)

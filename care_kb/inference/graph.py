@@ -55,6 +55,7 @@ class Edge:
     cond: Condition | None  # None: the one edge of an action without preconditions
     geometric: bool = False
     enabled: bool = True
+    aid: int = -1  # the action's id in its graph (hashing a GroundAction is not cheap)
 
     def as_dict(self) -> dict[str, str]:
         """``{from, to, for, cond}`` as in thesis Snippet 4."""
@@ -133,7 +134,10 @@ class IntentionGraph:
         self.objects: set[str] = set()
         #: enabled out-edges per node (the query's index; same edges as the enabled tables).
         self.enabled_out: dict[Hashable, dict[int, Edge]] = {}
-        self._by_object: dict[str, set[GroundAction]] = {}
+        #: object -> ids of the actions naming it; id -> action
+        self._by_object: dict[str, set[int]] = {}
+        self._actions: dict[int, GroundAction] = {}
+        self._next_aid = 0
         self._next_key = 0
         self._next_step = 0
 
@@ -151,7 +155,7 @@ class IntentionGraph:
         graph = cls(roles, geometric, facts)
         for name in sorted(objects):
             graph.add_object(name)
-        for action in sorted(set(actions)):
+        for action in actions:  # in the given order (the grounder's is sorted); duplicates skip
             graph.add_action(action)
         return graph
 
@@ -196,12 +200,14 @@ class IntentionGraph:
             self.enabled_out[step] = {}
             nodes.append(step)
         nodes.append(target)
+        aid = self._next_aid
+        self._next_aid += 1
         edges = []
         for i, cond in enumerate(conds):
             key = self._next_key
             self._next_key += 1
             geometric = cond is not None and cond.fact.predicate in self.geometric
-            edge = Edge(key, nodes[i], nodes[i + 1], action, cond, geometric)
+            edge = Edge(key, nodes[i], nodes[i + 1], action, cond, geometric, True, aid)
             self.g.add_edge(edge.u, edge.v, key=key, **{"for": action, "cond": cond})
             if cond is None:
                 self.always[key] = edge
@@ -213,8 +219,9 @@ class IntentionGraph:
                 self.enabled_out[edge.u][key] = edge
             edges.append(edge)
         path = self.paths[action] = tuple(edges)
+        self._actions[aid] = action
         for name in action.args:
-            self._by_object[name].add(action)
+            self._by_object[name].add(aid)
         return path
 
     # ------------------------------------------------------------------ removal
@@ -222,6 +229,12 @@ class IntentionGraph:
         path = self.paths.pop(action, None)
         if path is None:
             return
+        self._remove_path(path)
+
+    def _remove_path(self, path: tuple[Edge, ...]) -> None:
+        action = path[0].action
+        aid = path[0].aid
+        del self._actions[aid]
         for edge in path:
             if edge.cond is None:
                 del self.always[edge.key]
@@ -238,23 +251,28 @@ class IntentionGraph:
             self.g.remove_node(edge.u)
             del self.enabled_out[edge.u]
         for name in action.args:
-            actions = self._by_object.get(name)
-            if actions is not None:
-                actions.discard(action)
+            ids = self._by_object.get(name)
+            if ids is not None:
+                ids.discard(aid)
 
     def remove_object(self, name: str) -> None:
         """Remove the object's node and every path of an action that names it."""
         if name not in self.objects:
             return
-        for action in sorted(self._by_object.pop(name, set())):
-            self.remove_action(action)
+        for aid in sorted(self._by_object.pop(name, set())):
+            action = self._actions[aid]
+            self._remove_path(self.paths.pop(action))
         self.objects.discard(name)
         self.g.remove_node(name)
         del self.enabled_out[name]
 
+    def action_of(self, aid: int) -> GroundAction:
+        """The action with id ``aid`` (an edge's ``aid``)."""
+        return self._actions[aid]
+
     def actions_of(self, name: str) -> frozenset[GroundAction]:
         """The actions whose paths name ``name`` among their arguments."""
-        return frozenset(self._by_object.get(name, ()))
+        return frozenset(self._actions[aid] for aid in self._by_object.get(name, ()))
 
     # ------------------------------------------------------------------- updates
     def apply(self, added: Iterable[Fact] = (), removed: Iterable[Fact] = ()) -> int:

@@ -126,11 +126,15 @@ class DistancePoints:
         self.preload(names)
 
     def preload(self, names: Iterable[str]) -> None:
-        """Read the poses of these objects in one pass over the pose triples."""
+        """Read the poses of these objects (many: in one pass over the pose triples)."""
         wanted = set(names)
         for name in wanted:
             self._poses[name] = None
             self._world.pop(name, None)
+        if len(wanted) <= 64:  # a few: look each up
+            for name in wanted:
+                self._poses[name] = read_world_pose(self.kb, name)
+            return
         prefix = str(WORLD)
         for s, _, node in self.kb.graph.triples((None, CARE.pose, None)):
             text = str(s)
@@ -145,6 +149,13 @@ class DistancePoints:
         if spec is None:
             spec = self._class_specs[cls] = point_spec(self.kb, name)
         return spec
+
+    def reset(self) -> None:
+        """Forget every rule and pose (an ODB class changed)."""
+        self._specs.clear()
+        self._class_specs.clear()
+        self._poses.clear()
+        self._world.clear()
 
     def forget(self, name: str) -> None:
         self._specs.pop(name, None)

@@ -30,8 +30,8 @@ def feasible(
     """
     out = graph.enabled_out
     objects = graph.objects
-    found: set[GroundAction] = set()
-    memo: dict[Fact, bool] = {}
+    found: set[int] = set()  # action ids: hashing a GroundAction is not cheap
+    memo: dict[tuple[str, tuple[str, ...]], bool] = {}
     stack: list[Edge] = []
     for start in objects if starts is None else starts:
         first = out.get(start)
@@ -44,13 +44,21 @@ def feasible(
                 cond = edge.cond
                 assert cond is not None
                 fact = cond.fact
-                holds = memo.get(fact)
+                key = (fact.predicate, fact.args)
+                holds = memo.get(key)
                 if holds is None:
-                    holds = memo[fact] = bool(check(fact)) if check is not None else not cond.positive
+                    holds = memo[key] = bool(check(fact)) if check is not None else not cond.positive
                 if holds is not cond.positive:
                     continue
             if edge.v in objects:
-                found.add(edge.action)
+                found.add(edge.aid)
             else:
                 stack.extend(out[edge.v].values())
-    return sorted(found)
+    actions = [graph.action_of(aid) for aid in found]
+    actions.sort(key=_order)
+    return actions
+
+
+def _order(action: GroundAction) -> tuple[str, tuple[str, ...]]:
+    """Name, then arguments: the dataclass order for actions of one domain, computed cheaply."""
+    return action.name, action.args

@@ -19,15 +19,15 @@ the constructor.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
-from rdflib import RDF, BNode, URIRef
+from rdflib import RDF, RDFS, BNode, URIRef
 
 from care_kb.errors import UserError
 from care_kb.inference.graph import IntentionGraph
-from care_kb.inference.points import POINT_PROPERTIES, DistancePoints
+from care_kb.inference.points import DistancePoints
 from care_kb.inference.roles import ActionRoles, read_roles
 from care_kb.kb import CARE, WORLD, Change, KnowledgeBase
 from care_kb.symbolic.domain import Domain, domain
@@ -41,7 +41,6 @@ MANIPULATOR_TYPE = "manipulator"
 
 _WORLD = str(WORLD)
 _POSE_VALUES = frozenset({CARE.x, CARE.y, CARE.z, CARE.qx, CARE.qy, CARE.qz, CARE.qw})
-_POINT_PROPS = frozenset(POINT_PROPERTIES)
 
 
 def _name(node: Any) -> str | None:
@@ -67,6 +66,23 @@ def moved_objects(kb: KnowledgeBase, change: Change) -> set[str]:
                     if name is not None:
                         moved.add(name)
     return moved
+
+
+def within_reach(
+    points: DistancePoints,
+    dom: Domain,
+    name: str,
+    pddl_type: str,
+    base: np.ndarray | None,
+    radius: float,
+) -> bool:
+    """The reach rule: the object's distance point (seen from the base) within ``radius`` of
+    the base. Manipulators and objects without a pose (contents) are always within reach."""
+    if base is None or dom.is_subtype(pddl_type, MANIPULATOR_TYPE):
+        return True
+    if points.frame(name) is None:
+        return True
+    return points.distance(name, base) <= radius
 
 
 class LiveGraph:
@@ -112,6 +128,14 @@ class LiveGraph:
             self.roles,
             self.dom.geometric,
         )
+        #: the properties whose triples can change a fact (the rest, e.g. poses, cannot)
+        self._fact_properties = frozenset(
+            {prop for name, prop in self.dom.predicate_properties.items() if name in self.dom.fluent}
+            | {CARE.accepts, RDFS.subClassOf}
+        )
+        #: called with the names whose class-level data may have changed (removed, added,
+        #: retyped or edited objects): caches of geometric functions drop them
+        self.listeners: list[Callable[[set[str]], None]] = []
         self.events = 0
         self._subscribed = False
         if subscribe:
@@ -151,14 +175,8 @@ class LiveGraph:
         radius = self.reach if radius is None else radius
         if radius is None:
             return True
-        if self.dom.is_subtype(self.types.get(name, ""), MANIPULATOR_TYPE):
-            return True
-        if self.points.frame(name) is None:
-            return True
         base = self.base() if base is None else base
-        if base is None:
-            return True
-        return self.points.distance(name, base) <= radius
+        return within_reach(self.points, self.dom, name, self.types.get(name, ""), base, radius)
 
     def reachable(self, names: Iterable[str] | None = None) -> set[str]:
         """The objects (of ``names``, default all) the graph should cover now."""
@@ -176,7 +194,10 @@ class LiveGraph:
         """Follow one committed KB change (the KB calls this after each transaction)."""
         self.events += 1
         kb = self.kb
-        added, removed = facts_of_change(kb, change)
+        if self._may_change_facts(change):
+            added, removed = facts_of_change(kb, change)
+        else:  # e.g. the simulator writing poses: no fact to translate
+            added, removed = set(), set()
 
         # Objects whose instance appeared or disappeared (rdf:type triples).
         gone: set[str] = set()
@@ -227,13 +248,25 @@ class LiveGraph:
         # 3. moved objects drop their cached geometry; class data of edited instances reload.
         moved = moved_objects(kb, change) - gone
         self.points.moved(moved)
-        edited = {
-            n
-            for s, p, _ in (*change.added, *change.removed)
-            if p in _POINT_PROPS and (n := _name(s)) is not None and n in self.types
-        } - new
-        if edited:
-            self.points.learn(n for n in edited if kb.has_instance(n))
+        edited: set[str] = set()
+        class_edit = False
+        for s, p, _ in (*change.added, *change.removed):
+            if p in self._fact_properties or p == CARE.pose or p in _POSE_VALUES:
+                continue
+            n = _name(s)
+            if n is not None:
+                if n in self.types:
+                    edited.add(n)
+            elif isinstance(s, URIRef) and p != RDF.type:
+                class_edit = True  # an ODB class changed at run time: every object may differ
+        if class_edit:
+            self.points.reset()
+            edited = set(self.types)
+        if edited - new:
+            self.points.learn(n for n in edited - new if kb.has_instance(n))
+        if self.listeners and (edited or gone or new):
+            for listener in self.listeners:
+                listener(edited | gone | new)
 
         # 4. new objects: only the actions that involve them.
         entering: set[str] = set()
@@ -266,6 +299,14 @@ class LiveGraph:
         self.scope -= leaving
         if entering:
             self._add(entering)
+
+    def _may_change_facts(self, change: Change) -> bool:
+        props = self._fact_properties
+        for triples in (change.added, change.removed):
+            for s, p, _ in triples:
+                if p in props or (p == RDF.type and isinstance(s, URIRef)):
+                    return True
+        return False
 
     def _drop(self, name: str) -> None:
         self.graph.remove_object(name)

@@ -15,7 +15,7 @@ import pytest
 from rdflib import RDF
 
 from care_kb.cli.main import main
-from care_kb.kb import CARE, KnowledgeBase, loading
+from care_kb.kb import CARE, KnowledgeBase, editing, loading
 
 MUG = """\
 @prefix care: <https://care-kb.org/ontology#> .
@@ -100,7 +100,8 @@ def test_objects_list_shows_class_pose_and_facts(world: Path, capsys) -> None:
     objects = {o["name"]: o for o in json.loads(out)["objects"]}
     assert objects["cup_full"]["class"] == "care:Cup"
     assert objects["cup_full"]["facts"] == {"empty": False, "filled": "juice", "on": "desk"}
-    assert objects["bottle"]["pose"] == {"x": 0.5, "y": 0.0, "z": 0.72, "yaw": 0.0}
+    T = KnowledgeBase.from_file(world).pose("bottle")
+    assert objects["bottle"]["pose"] == pytest.approx({"x": T[0, 3], "y": T[1, 3], "z": T[2, 3], "yaw": 0.0})
     code, out, _ = run(capsys, "objects", "list", "--world", str(world))
     assert "cup_empty" in out and "on=desk" in out
 
@@ -120,7 +121,7 @@ def test_objects_add_on_a_support_picks_a_free_spot(world: Path, capsys) -> None
     assert kb.value("cup2", CARE.on) == kb.iri("desk")
     assert kb.value("cup2", CARE.empty) is True
     z = kb.pose("cup2")[2, 3]
-    assert z == pytest.approx(0.72)
+    assert z == pytest.approx(editing.roi_plane(kb, "desk").point(0.5, 0.5)[2])
     # deterministic: the same command on the same world chooses the same spot
     again = world.parent / "again.ttl"
     run(capsys, "world", "new", str(again), "--scene", "two_cups")
@@ -162,10 +163,20 @@ def test_objects_add_required_facts_per_class(world: Path, capsys) -> None:
     assert kb.pose("d2")[:3, 0] == pytest.approx([0.0, 1.0, 0.0], abs=1e-4)  # yaw pi/2
 
 
+def at(x: float, y: float, z: float) -> str:
+    return f"{x:.4f},{y:.4f},{z:.4f}"
+
+
+def desk_point(world: Path, a: float, b: float, dz: float = 0.0) -> str:
+    """A point of the desk's top, ``a, b`` in its ROI coordinates (0..1), ``dz`` above it."""
+    p = editing.roi_plane(KnowledgeBase.from_file(world), "desk").point(a, b)
+    return at(p[0], p[1], p[2] + dz)
+
+
 def test_objects_add_at_infers_the_support_and_accepts_a_resting_pose(world: Path, capsys) -> None:
-    code, _, err = run(
-        capsys, "objects", "add", "c3", "--class", "Cup", "--at", "0.9,0.45,0.725", "--world", str(world)
-    )
+    spot = editing.free_spot(KnowledgeBase.from_file(world), CARE.Cup, "desk")
+    where = at(spot[0, 3], spot[1, 3], spot[2, 3] + 0.005)
+    code, _, err = run(capsys, "objects", "add", "c3", "--class", "Cup", "--at", where, "--world", str(world))
     assert code == 0, err
     kb = KnowledgeBase.from_file(world)
     assert kb.value("c3", CARE.on) == kb.iri("desk")
@@ -253,9 +264,24 @@ def test_add_on_an_unknown_support(world: Path, capsys) -> None:
     assert "unknown object" in err and "desk" in err
 
 
+def near_bottle(world: Path) -> str:
+    T = KnowledgeBase.from_file(world).pose("bottle")
+    return at(T[0, 3] + 0.03, T[1, 3], T[2, 3])
+
+
 def test_add_colliding_at_is_refused(world: Path, capsys) -> None:
     err = refused(
-        capsys, world, "objects", "add", "x", "--class", "Cup", "--at", "0.53,0.0,0.72", "--world", str(world)
+        capsys,
+        world,
+        "objects",
+        "add",
+        "x",
+        "--class",
+        "Cup",
+        "--at",
+        near_bottle(world),
+        "--world",
+        str(world),
     )
     assert "collides with bottle" in err
 
@@ -272,13 +298,23 @@ def test_add_floating_at_is_refused(world: Path, capsys) -> None:
         "--on",
         "desk",
         "--at",
-        "0.5,0.4,0.80",
+        desk_point(world, 0.5, 0.9, dz=0.08),
         "--world",
         str(world),
     )
     assert "floats 0.080 m above" in err
     err = refused(
-        capsys, world, "objects", "add", "x", "--class", "Cup", "--at", "0.5,0.4,0.80", "--world", str(world)
+        capsys,
+        world,
+        "objects",
+        "add",
+        "x",
+        "--class",
+        "Cup",
+        "--at",
+        desk_point(world, 0.5, 0.9, dz=0.08),
+        "--world",
+        str(world),
     )
     assert "floats" in err
 
@@ -295,7 +331,7 @@ def test_add_outside_the_roi_is_refused(world: Path, capsys) -> None:
         "--on",
         "desk",
         "--at",
-        "1.2,0.0,0.72",
+        desk_point(world, 1.3, 0.5),
         "--world",
         str(world),
     )
@@ -346,8 +382,6 @@ def test_add_on_a_full_surface_says_so(tmp_path: Path, capsys) -> None:
         names.append(f"b{i}")
     assert 1 <= len(names) < 20  # a 0.3 x 0.4 tray holds a few bowls of radius 0.08
     kb = KnowledgeBase.from_file(path)
-    from care_kb.kb import editing
-
     assert editing.geometry_problems(kb) == []
 
 
@@ -602,12 +636,15 @@ def test_validate_passes_on_a_good_world(world: Path, capsys) -> None:
 
 
 def test_validate_fails_on_an_inconsistent_world(world: Path, capsys) -> None:
-    text = world.read_text().replace("care:empty true", "care:empty false", 1)
-    text = text.replace(
-        ":cup_full a care:Cup ; care:pose [ a care:Pose ; care:x 0.62 ; care:y 0.22",
-        ":cup_full a care:Cup ; care:pose [ a care:Pose ; care:x 0.52 ; care:y 0.02",
-    )
-    world.write_text(text)
+    from rdflib import Literal
+
+    kb = KnowledgeBase.from_file(world)
+    with kb.transaction(validate=False) as g:
+        g.set((kb.iri("cup_empty"), CARE.empty, Literal(False)))  # empty false, filled with nothing
+    T = kb.pose("bottle")
+    T[0, 3] += 0.02
+    kb.set_pose("cup_full", T)  # inside the bottle
+    kb.save(world)
     code, out, _ = run(capsys, "validate", "--world", str(world), "--json")
     report = json.loads(out)
     assert code == 1 and not report["ok"]

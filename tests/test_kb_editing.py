@@ -63,7 +63,8 @@ def test_class_footprints_from_the_odb() -> None:
     assert cup is not None and cup.kind == "circle" and cup.half == (0.04, 0.04)
     assert cup.z == pytest.approx((0.72, 0.82))
     desk = editing.footprint(kb, "desk")  # frame at a corner: the box centre is offset
-    assert desk is not None and desk.centre == pytest.approx((0.3 + 0.35, -0.6 + 0.6))
+    x, y = kb.pose("desk")[:2, 3]
+    assert desk is not None and desk.centre == pytest.approx((x + 0.35, y + 0.6))
     turned = editing.class_footprint(kb, CARE.Desk, pose_at(0, 0, 0, math.pi / 2))
     assert turned is not None and turned.centre == pytest.approx((-0.6, 0.35))
     assert editing.footprint(kb, "robot_arm") is None  # no dimensions: never an obstacle
@@ -73,16 +74,22 @@ def test_class_footprints_from_the_odb() -> None:
 # --------------------------------------------------------------------- resting, spots
 def test_rest_error_names_how_far_and_where() -> None:
     kb = KnowledgeBase.from_scene("pouring")
-    assert editing.rest_error(kb, "desk", pose_at(0.5, 0.0, 0.72)) is None
-    assert editing.rest_error(kb, "desk", pose_at(0.5, 0.0, 0.729)) is None
-    high = editing.rest_error(kb, "desk", pose_at(0.5, 0.0, 0.75))
+    plane = editing.roi_plane(kb, "desk")
+
+    def at(dz: float, a: float = 0.3) -> np.ndarray:
+        p = plane.point(a, 0.5)
+        return pose_at(p[0], p[1], p[2] + dz)
+
+    assert editing.rest_error(kb, "desk", at(0.0)) is None
+    assert editing.rest_error(kb, "desk", at(0.009)) is None
+    high = editing.rest_error(kb, "desk", at(0.03))
     assert high is not None and "floats 0.030 m above" in high and "desk" in high
-    low = editing.rest_error(kb, "desk", pose_at(0.5, 0.0, 0.70))
+    low = editing.rest_error(kb, "desk", at(-0.02))
     assert low is not None and "below" in low
-    out = editing.rest_error(kb, "desk", pose_at(0.2, 0.0, 0.72))
+    out = editing.rest_error(kb, "desk", at(0.0, a=-0.2))
     assert out is not None and "outside the region of interest" in out
-    assert editing.support_under(kb, pose_at(0.5, 0.0, 0.72)) == "desk"
-    assert editing.support_under(kb, pose_at(0.5, 0.0, 0.9)) is None
+    assert editing.support_under(kb, at(0.0)) == "desk"
+    assert editing.support_under(kb, at(0.2)) is None
 
 
 def test_free_spot_is_deterministic_inside_the_roi_and_clear() -> None:
@@ -111,14 +118,16 @@ def test_free_spot_on_a_rotated_support_follows_its_heading() -> None:
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(st.lists(st.tuples(st.floats(0.35, 0.95), st.floats(-0.55, 0.55)), min_size=1, max_size=6))
+@given(st.lists(st.tuples(st.floats(0.06, 0.94), st.floats(0.04, 0.96)), min_size=1, max_size=6))
 def test_free_spots_never_collide(points: list[tuple[float, float]]) -> None:
     kb = KnowledgeBase.from_scene("pouring")
-    for i, (x, y) in enumerate(points):
-        fp = editing.class_footprint(kb, CARE.Cup, pose_at(x, y, 0.72))
+    plane = editing.roi_plane(kb, "desk")
+    for i, (a, b) in enumerate(points):
+        x, y, z = plane.point(a, b)
+        fp = editing.class_footprint(kb, CARE.Cup, pose_at(x, y, z))
         assert fp is not None
         if not editing.collisions(kb, fp, exclude=["desk"]):
-            editing.add_object(kb, f"cup{i}", CARE.Cup, at=pose_at(x, y, 0.72))
+            editing.add_object(kb, f"cup{i}", CARE.Cup, at=pose_at(x, y, z))
     spot = editing.free_spot(kb, CARE.Bowl, "desk")
     fp = editing.class_footprint(kb, CARE.Bowl, spot)
     assert fp is not None and editing.collisions(kb, fp, exclude=["desk"]) == []
@@ -149,8 +158,8 @@ def test_a_refused_add_changes_nothing_and_announces_nothing() -> None:
         dict(name="bottle", cls=CARE.Cup, on="desk"),
         dict(name="x y", cls=CARE.Cup, on="desk"),
         dict(name="x", cls=CARE.Cup, on="cup_full"),
-        dict(name="x", cls=CARE.Cup, at=pose_at(0.5, 0.0, 0.72)),
-        dict(name="x", cls=CARE.Cup, at=pose_at(0.5, 0.4, 0.9)),
+        dict(name="x", cls=CARE.Cup, at=kb.pose("bottle")),  # collides
+        dict(name="x", cls=CARE.Cup, at=kb.pose("bottle") @ pose_at(0.3, 0.3, 0.2)),  # floats
         dict(name="x", cls=CARE.Cup, on="desk", filled_with="tea"),
         dict(name="x", cls=CARE.Desk, on="desk"),
         dict(name="x", cls=CARE.Bottle),
@@ -197,8 +206,10 @@ def test_builtin_scenes_are_geometrically_consistent(scene: str) -> None:
 
 def test_geometry_problems_find_floating_and_colliding_objects() -> None:
     kb = KnowledgeBase.from_scene("two_cups")
-    kb.set_pose("cup_full", pose_at(0.51, 0.01, 0.72))
-    kb.set_pose("cup_empty", pose_at(0.62, -0.22, 0.80))
+    T = kb.pose("bottle")
+    kb.set_pose("cup_full", pose_at(T[0, 3] + 0.01, T[1, 3] + 0.01, T[2, 3]))
+    T = kb.pose("cup_empty")
+    kb.set_pose("cup_empty", pose_at(T[0, 3], T[1, 3], T[2, 3] + 0.08))
     problems = editing.geometry_problems(kb)
     assert "bottle and cup_full collide (their footprints overlap)" in problems
     assert any(p.startswith("cup_empty (on desk) floats 0.080 m above") for p in problems)

@@ -103,9 +103,15 @@ def violations(graph: Graph, focus: Sequence[URIRef] | None = None) -> list[Viol
         if triple[1] not in kinds:
             shapes.add(triple)
     targeted = False
+    closure: dict[Any, set[Any]] = {}
     for node in dict.fromkeys(focus):
+        classes: set[Any] = set()
+        for cls in graph.objects(node, RDF.type):
+            if cls not in closure:
+                closure[cls] = set(graph.transitive_objects(cls, RDFS.subClassOf))
+            classes |= closure[cls]
         for shape, tests in targets.items():
-            if _targets(graph, node, tests):
+            if _targets(graph, node, classes, tests):
                 shapes.add((shape, SH.targetNode, node))
                 targeted = True
     return _run(graph, shapes) if targeted else []
@@ -138,7 +144,8 @@ def _shape_targets() -> dict[URIRef, tuple[tuple[URIRef, Any], ...]]:
     return out
 
 
-def _targets(graph: Graph, node: URIRef, tests: Iterable[tuple[URIRef, Any]]) -> bool:
+def _targets(graph: Graph, node: URIRef, classes: set[Any], tests: Iterable[tuple[URIRef, Any]]) -> bool:
+    """Whether a shape with these target declarations targets ``node`` (of ``classes``)."""
     for kind, value in tests:
         if kind == SH.targetNode and node == value:
             return True
@@ -146,10 +153,8 @@ def _targets(graph: Graph, node: URIRef, tests: Iterable[tuple[URIRef, Any]]) ->
             return True
         if kind == SH.targetObjectsOf and (None, value, node) in graph:
             return True
-        if kind == SH.targetClass:
-            for cls in graph.objects(node, RDF.type):
-                if value in graph.transitive_objects(cls, RDFS.subClassOf):
-                    return True
+        if kind == SH.targetClass and value in classes:
+            return True
     return False
 
 

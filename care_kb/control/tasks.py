@@ -113,7 +113,10 @@ def _pour_done(kb: KnowledgeBase, sim: Any) -> bool:
 
 
 # ------------------------------------------------------------------------------- wiping
-def _tool_at(kb: KnowledgeBase, tool: str, where: Callable[[Observation], Array]) -> Callable[[Observation], Array]:
+Goal = Callable[[Observation], Array]
+
+
+def _tool_at(kb: KnowledgeBase, tool: str, where: Goal) -> Goal:
     """Move the hand so that the held tool's working edge goes to ``where``: a person watches
     the blade, not the palm (the offset between them is seen, not known)."""
     toolframe = kb.relative_pose(tool, CARE.toolframe)
@@ -137,7 +140,7 @@ def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
     left, right = centre - 0.25 * (p2 - p1), centre + 0.25 * (p2 - p1)
     home = kb.pose("wiper")[:3, 3].copy()
     grasp_z = float(kb.grasps("wiper")[0].frame[2, 3])
-    into = -0.02 * toward_robot  # a person presses a little into the glass
+    into = -0.08 * toward_robot  # a person presses into the glass as they sweep
     blade = _tool_at  # shorthand
     return [
         SubGoal(_point_in("wiper", kb.grasps("wiper")[0].frame[:3, 3] - [0.0, 0.0, 0.08]),

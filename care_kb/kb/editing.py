@@ -516,15 +516,7 @@ def add_object(
             if support is None:
                 support = support_under(kb, pose)
                 if support is None:
-                    planes = "; ".join(
-                        roi_plane(kb, s).describe()
-                        for s in kb.instances(CARE.Support)
-                        if kb.roi(s) is not None
-                    )
-                    raise UserError(
-                        f"{name} at {_xyz(pose)} floats: it rests on no support's region of interest within "
-                        f"{REST_TOLERANCE} m ({planes or 'no supports in this world'})"
-                    )
+                    raise UserError(f"{name} at {_xyz(pose)} {_nowhere(kb, pose)}")
             else:
                 problem = rest_error(kb, support, pose)
                 if problem:
@@ -568,6 +560,24 @@ def add_object(
     if isa(CARE.Surface):
         triples.append((iri, CARE.clean, Literal(False)))
     return _commit(kb, name, cls, triples, pose, support, chosen, warnings)
+
+
+def _nowhere(kb: KnowledgeBase, pose: Array) -> str:
+    """Why a pose rests on no support: floating over the nearest one below, or over none."""
+    below: list[tuple[float, str]] = []
+    planes = []
+    for s in kb.instances(CARE.Support):
+        if kb.roi(s) is None or kb.graph.value(WORLD[s], CARE.pose) is None:
+            continue
+        plane = roi_plane(kb, s)
+        planes.append(plane.describe())
+        a, b, d = plane.coordinates(pose[:3, 3])
+        if 0 <= a <= 1 and 0 <= b <= 1 and d > -REST_TOLERANCE:
+            below.append((d, s))
+    if below:
+        return str(rest_error(kb, min(below)[1], pose))
+    listing = "; ".join(planes) or "there are no supports in this world"
+    return f"floats: it is over no support's region of interest ({listing})"
 
 
 def _accepted(kb: KnowledgeBase, cls: URIRef) -> list[URIRef]:

@@ -7,7 +7,15 @@ import math
 import numpy as np
 import pytest
 from rdflib import Graph, Literal
-from test_activity_support import SIDE_GRASP, holding, runner_for
+from test_activity_support import (
+    SIDE_GRASP,
+    clearance,
+    drawer_kb,
+    holding,
+    pouring_kb,
+    runner_for,
+    wiping_kb,
+)
 
 from care_kb.activity import REGISTRY, ActivityContext, Skill, all_activities, kinematic_view
 from care_kb.activity.args import (
@@ -47,7 +55,7 @@ POUR = {"src": "bottle", "goal": "bowl", "l": "water", "m": "robot_arm"}
 
 @pytest.fixture()
 def kb() -> KnowledgeBase:
-    return KnowledgeBase.from_scene("pouring")
+    return pouring_kb()
 
 
 def ctx_at(kb: KnowledgeBase, ee: np.ndarray) -> ActivityContext:
@@ -80,7 +88,7 @@ def test_bind_parameters_from_the_domain():
 
 def test_references_resolve_to_typed_values(kb):
     ctx = ctx_at(kb, np.eye(4))
-    o, grasp, axis, tool, dp, clearance, up, ee = refs(
+    o, grasp, axis, tool, dp, clear, up, ee = refs(
         ctx,
         PICK,
         "o",
@@ -97,7 +105,7 @@ def test_references_resolve_to_typed_values(kb):
     assert isinstance(axis, VectorArg) and np.allclose(axis.local, [0, 0, 1])
     assert isinstance(tool, FrameArg) and np.allclose(tool.world(ctx)[:3, 3], [0.55, -0.15, 0.96])
     assert isinstance(dp, DistancePointArg) and dp.kind == "roi"
-    assert isinstance(clearance, NumberArg) and clearance.value == pytest.approx(0.06)
+    assert isinstance(clear, NumberArg) and clear.value == pytest.approx(clearance(kb, "bottle"))
     assert isinstance(up, UprightArg) and np.allclose(up.up_local, [0, 0, 1])
     assert isinstance(ee, RobotFrameArg)
     (radius, pf) = refs(ctx, POUR, "goal.radius", "goal.pouring_frame")
@@ -107,7 +115,7 @@ def test_references_resolve_to_typed_values(kb):
         resolve_ref(ctx, "q.grasp", PICK)
     with pytest.raises(UserError):
         resolve_ref(ctx, "s.hinge_axis", PICK)
-    wiper_kb = KnowledgeBase.from_scene("wiping")
+    wiper_kb = wiping_kb()
     (none,) = refs(ctx_at(wiper_kb, np.eye(4)), {"o": "wiper"}, "o.symmetry_axis")
     assert none is None
     (roi,) = refs(ctx_at(wiper_kb, np.eye(4)), {"s": "window"}, "s.roi")
@@ -123,7 +131,7 @@ def test_class_data_is_read_once(kb):
         g.add((CARE.Bottle, CARE.placeClearance, Literal(0.5)))
     assert kb.number("bottle", CARE.placeClearance) == pytest.approx(0.5)
     (after,) = refs(ctx, PICK, "o.place_clearance")
-    assert before.value == after.value == pytest.approx(0.06)  # cached at the start
+    assert before.value == after.value != pytest.approx(0.5)  # cached at the start
     (fresh,) = refs(ctx_at(kb, np.eye(4)), PICK, "o.place_clearance")
     assert fresh.value == pytest.approx(0.5)  # a new activity reads it again
 
@@ -166,7 +174,7 @@ def test_align_grasp_points_the_hand_at_the_bottle_from_its_side(kb):
     assert np.allclose(out[:3, 3], cmd[:3, 3])  # (17): position untouched
     assert np.allclose(out[:3, 2], [0, -1, 0], atol=1e-12)  # approach toward the axis
     # An asymmetric object keeps the predefined grasp's rotation.
-    wkb = KnowledgeBase.from_scene("wiping")
+    wkb = wiping_kb()
     wctx = ctx_at(wkb, np.eye(4))
     wargs = refs(wctx, {"o": "wiper"}, "o", "o.grasp", "o.symmetry_axis", "ee")
     out = pick.align_grasp(wctx, wargs, cmd, cmd)
@@ -194,11 +202,12 @@ def test_lift_raises_by_steps_and_stops_at_the_clearance(kb):
     cur = view.frame("ee")
     out = pick.lift(ctx, args, cur, cur)
     assert out[2, 3] == pytest.approx(cur[2, 3] + pick.LIFT_STEP)
-    view.set_frames(_lifted(cur, 0.058))
+    c = clearance(kb, "bottle")
+    view.set_frames(_lifted(cur, c - 0.002))
     out = pick.lift(ctx, args, view.frame("ee"), view.frame("ee"))
-    assert out[2, 3] == pytest.approx(cur[2, 3] + 0.06)
+    assert out[2, 3] == pytest.approx(cur[2, 3] + c)
     assert not pick.lift.finished(ctx, args, view.frame("ee"))  # type: ignore[attr-defined]
-    view.set_frames(_lifted(cur, 0.06))
+    view.set_frames(_lifted(cur, c))
     assert pick.lift.finished(ctx, args, view.frame("ee"))  # type: ignore[attr-defined]
 
 
@@ -296,7 +305,7 @@ def test_return_upright_turns_back_by_steps_about_the_bottle_frame(kb):
 
 # ------------------------------------------------------------------------ wipe
 def _wipe_ctx(tool_point: np.ndarray) -> tuple[ActivityContext, tuple]:
-    kb = KnowledgeBase.from_scene("wiping")
+    kb = wiping_kb()
     tool_rel = kb.relative_pose("wiper", CARE.toolframe)
     assert tool_rel is not None
     # The wiper level, its x axis (its toolframe's z, the contact normal) pointing at the
@@ -324,7 +333,7 @@ def test_correct_roi_keeps_the_toolframe_on_the_pane_and_inside():
 
 # ------------------------------------------------------------------------ opening
 def test_line_fixture_keeps_the_drawer_handle_on_its_rail():
-    kb = KnowledgeBase.from_scene("drawer")
+    kb = drawer_kb()
     D = kb.pose("drawer")  # x axis along world -x
     view = kinematic_view(kb, D @ kb.grasps("drawer")[0].frame)
     view.bind("drawer")

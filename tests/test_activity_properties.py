@@ -7,7 +7,17 @@ import math
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_activity_support import SIDE_GRASP, drive, holding, runner_for, zero
+from test_activity_support import (
+    SIDE_GRASP,
+    clearance,
+    drawer_kb,
+    drive,
+    holding,
+    pouring_kb,
+    runner_for,
+    wiping_kb,
+    zero,
+)
 
 from care_kb.activity import ActivityContext, kinematic_view
 from care_kb.activity.args import resolve_ref
@@ -25,11 +35,11 @@ from care_kb.geometry import (
     signed_distance_to_plane,
     translation,
 )
-from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb import CARE
 
-POURING = KnowledgeBase.from_scene("pouring")
-WIPING = KnowledgeBase.from_scene("wiping")
-DRAWER = KnowledgeBase.from_scene("drawer")
+POURING = pouring_kb()
+WIPING = wiping_kb()
+DRAWER = drawer_kb()
 
 step = st.floats(-0.02, 0.02, allow_nan=False)
 rot = st.floats(-0.1, 0.1, allow_nan=False)
@@ -126,7 +136,7 @@ def test_lift_moves_under_a_zero_command_and_stops_at_its_end(x, y, yaw):
     assert results[-1].done
     heights = [r.frame[2, 3] for r in results]
     assert heights == sorted(heights)  # up only
-    assert abs(view.pose("bottle")[2, 3] - (0.72 + 0.06)) < 1e-9
+    assert abs(view.pose("bottle")[2, 3] - (0.72 + clearance(POURING, "bottle"))) < 1e-9
     assert np.allclose(view.pose("bottle")[:2, 3], F[:2, 3])  # straight up
     cur = view.frame("ee")
     assert np.allclose(runner.step(cur, cur).frame, cur)  # done: nothing moves on its own
@@ -160,8 +170,9 @@ def test_wiping_toolframe_stays_on_the_plane_and_inside_the_roi(a, b, cs):
             # The only way off the plane: a command mostly away from the pane (contact broken).
             away = n if signed_distance_to_plane(cur[:3, 3], p1, n) >= 0 else -n
             assert wipe.breaks_contact(T[:3, 3] - (cur @ X)[:3, 3], away)
-            break
+            return
         assert roi_contains(roi, T[:3, 3], tol=1e-9)
+    _assert_zero_holds(runner, view)
 
 
 @settings(max_examples=40, deadline=None)
@@ -200,6 +211,7 @@ def test_the_drawer_handle_never_leaves_its_rail(cs):
         assert np.allclose(moved[:3, :3], np.eye(3), atol=1e-9)
         assert np.allclose(moved[1:3, 3], 0.0, atol=1e-9)
         assert -1e-12 <= moved[0, 3] <= 0.30 + 1e-12
+    _assert_zero_holds(runner, view)
 
 
 @settings(max_examples=60, deadline=None)

@@ -3,12 +3,23 @@
 from __future__ import annotations
 
 import numpy as np
-from test_activity_support import SIDE_GRASP, along, drive, holding, pouring_view, runner_for, toward, zero
+from test_activity_support import (
+    SIDE_GRASP,
+    along,
+    drive,
+    holding,
+    pouring_kb,
+    pouring_view,
+    runner_for,
+    toward,
+    wiping_kb,
+    zero,
+)
 
 from care_kb.activity import ActivityContext, ActivityRunner, Skill, kinematic_view
 from care_kb.activity.model import Activity, Phase
 from care_kb.geometry import make_pose, rot_z, translation
-from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb import CARE
 
 
 def test_no_activity_and_an_empty_activity_pass_commands_through():
@@ -40,7 +51,7 @@ def test_far_from_the_object_the_runner_is_idle_and_passes_through():
 
 
 def test_skills_hold_all_motion_until_they_are_done():
-    kb = KnowledgeBase.from_scene("pouring")
+    kb = pouring_kb()
     G = kb.pose("bottle") @ SIDE_GRASP
     view = kinematic_view(kb, G)
     runner, _ = runner_for(kb, "pick", ("bottle", "desk", "robot_arm"), view)
@@ -61,7 +72,7 @@ def test_skills_hold_all_motion_until_they_are_done():
 
 
 def test_wiping_completes_when_the_user_breaks_contact():
-    kb = KnowledgeBase.from_scene("wiping")
+    kb = wiping_kb()
     tool_rel = kb.relative_pose("wiper", CARE.toolframe)
     assert tool_rel is not None
     F = translation(np.array([0.705, 0.20, 1.00]) - tool_rel[:3, 3])  # 5 mm in front of the pane

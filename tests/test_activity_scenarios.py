@@ -5,7 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from rdflib import Graph, Literal
-from test_activity_support import SIDE_GRASP, along, drive, holding, pouring_view, runner_for, toward, zero
+from test_activity_support import (
+    SIDE_GRASP,
+    along,
+    clearance,
+    drawer_kb,
+    drive,
+    holding,
+    pouring_kb,
+    pouring_view,
+    runner_for,
+    toward,
+    wiping_kb,
+    zero,
+)
 
 from care_kb.activity import Skill, kinematic_view
 from care_kb.geometry import invert, is_rigid, make_pose, rot_y, tilt_angle, translation
@@ -25,9 +38,9 @@ def test_pick_the_bottle_from_the_side_binds_then_lifts_clear():
     assert len(bind) == 1 and results[bind[0]].skills == (Skill("bind", "bottle"),)
     assert np.allclose(results[bind[0]].frame, results[bind[0] - 1].frame)  # motion held
     assert results[-1].done and not results[-1].cancelled
-    # The lift raised the bottle to its place clearance (6 cm) above the desk top.
+    # The lift raised the bottle to its place clearance above the desk top.
     assert view.held() == "bottle"
-    assert abs(view.pose("bottle")[2, 3] - (0.72 + 0.06)) < 1e-9
+    assert abs(view.pose("bottle")[2, 3] - (0.72 + clearance(kb, "bottle"))) < 1e-9
     # The hand is oriented like the side grasp (z along +x) and took the bottle within 1 cm.
     ee = view.frame("ee")
     assert np.allclose(ee[:3, 2], [1, 0, 0], atol=1e-9)
@@ -48,7 +61,7 @@ def test_moving_away_during_the_pick_cancels_it():
 
 
 def test_pour_into_the_bowl_goes_through_three_phases_and_ends_upright():
-    kb = KnowledgeBase.from_scene("pouring")
+    kb = pouring_kb()
     view = holding(kb, "bottle", translation([0.55, -0.15, 0.78]))
     runner, _ = runner_for(kb, "pour", ("bottle", "bowl", "water", "robot_arm"), view)
     bowl = kb.pose("bowl")[:3, 3]
@@ -73,7 +86,7 @@ def test_pour_into_the_bowl_goes_through_three_phases_and_ends_upright():
 
 
 def test_zero_command_during_return_upright_still_finishes():
-    kb = KnowledgeBase.from_scene("pouring")
+    kb = pouring_kb()
     # A bottle tipped past horizontal over the bowl: phase 3 engages at once.
     R = rot_y(2.0)
     F = make_pose(R, np.array([0.62, 0.15, 0.90]) - 0.24 * R[:, 2])  # the rim over the bowl
@@ -87,7 +100,7 @@ def test_zero_command_during_return_upright_still_finishes():
 
 
 def test_place_back_on_the_desk_releases_within_a_centimetre():
-    kb = KnowledgeBase.from_scene("pouring")
+    kb = pouring_kb()
     view = holding(kb, "bottle", translation([0.55, -0.15, 0.90]))
     runner, _ = runner_for(kb, "place", ("bottle", "desk", "robot_arm"), view)
     results = drive(runner, view, along([0, 0, -1], 0.004), 200)
@@ -113,7 +126,7 @@ care:Mug rdfs:subClassOf care:Cup ; rdfs:label "mug" ;
 
 
 def test_a_class_written_only_in_turtle_is_picked_and_placed():
-    kb = KnowledgeBase.from_scene("pouring")
+    kb = pouring_kb()
     extra = Graph()
     for prefix, ns in PREFIXES.items():
         extra.bind(prefix, ns)
@@ -125,7 +138,8 @@ def test_a_class_written_only_in_turtle_is_picked_and_placed():
     mug = kb.pose("mug")
     grasp = kb.grasps("mug")[0].frame
     # Approach from +y (the mug is symmetric: the grasp turns toward the hand, no detour).
-    start = translation([0.60, 0.60, 0.72 + 0.06])
+    lifted = 0.72 + clearance(kb, "mug")
+    start = translation([0.60, 0.60, 0.78])
     view = kinematic_view(kb, start)
     runner, _ = runner_for(kb, "pick", ("mug", "desk", "robot_arm"), view)
     results = drive(runner, view, toward(lambda: np.array([0.60, 0.30 + 0.12, 0.78])), 400)
@@ -133,7 +147,7 @@ def test_a_class_written_only_in_turtle_is_picked_and_placed():
     ee = view.frame("ee")
     assert np.allclose(ee[:3, 2], [0, -1, 0], atol=1e-9)  # pointing at the mug from +y
     assert abs(np.hypot(*(ee[:2, 3] - mug[:2, 3])) - abs(grasp[0, 3])) <= 0.0101
-    assert abs(view.pose("mug")[2, 3] - 0.78) < 1e-9
+    assert abs(view.pose("mug")[2, 3] - lifted) < 1e-9
     # Carry it over and set it down.
     runner, _ = runner_for(kb, "place", ("mug", "desk", "robot_arm"), view)
     drive(runner, view, along([0, 1, 0]), 10)
@@ -143,7 +157,7 @@ def test_a_class_written_only_in_turtle_is_picked_and_placed():
 
 
 def test_open_the_drawer_then_release():
-    kb = KnowledgeBase.from_scene("drawer")
+    kb = drawer_kb()
     drawer = kb.pose("drawer")
     grasp = kb.grasps("drawer")[0].frame
     view = kinematic_view(kb, drawer @ grasp)
@@ -161,7 +175,7 @@ def test_open_the_drawer_then_release():
 
 
 def test_close_the_open_drawer():
-    kb = KnowledgeBase.from_scene("drawer")
+    kb = drawer_kb()
     closed = kb.pose("drawer")
     with kb.transaction(validate=False) as g:  # the drawer stands open 30 cm
         g.set((kb.iri("drawer"), CARE.open, Literal(True)))
@@ -207,7 +221,7 @@ def test_open_the_door_on_its_circle_then_release():
 
 
 def test_two_wiping_strokes_stay_on_the_window():
-    kb = KnowledgeBase.from_scene("wiping")
+    kb = wiping_kb()
     tool_rel = kb.relative_pose("wiper", CARE.toolframe)
     assert tool_rel is not None
     F = translation(np.array([0.705, -0.02, 0.85]) - tool_rel[:3, 3])

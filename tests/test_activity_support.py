@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from rdflib import Graph
 
 from care_kb.activity import (
     ActivityContext,
@@ -17,7 +18,8 @@ from care_kb.activity import (
     kinematic_view,
 )
 from care_kb.geometry import make_pose, rot_y, translation
-from care_kb.kb import KnowledgeBase
+from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb.namespaces import PREFIXES
 from care_kb.symbolic.types import GroundAction
 
 Array = np.ndarray
@@ -94,8 +96,63 @@ def drive(
     return out
 
 
+# The tests' own worlds, so that moving a shipped scene does not move them. Class data (grasps,
+# clearances, thresholds) comes from the ODB and is read from the KB where a test needs it.
+_PREAMBLE = """@prefix care: <https://care-kb.org/ontology#> . @prefix : <https://care-kb.org/world#> .
+:robot_arm a care:Manipulator ; care:free true ;
+    care:pose [ a care:Pose ; care:x 0 ; care:y 0 ; care:z 0.6 ] .
+:water a care:Water .
+"""
+
+POURING_WORLD = _PREAMBLE + """
+:desk a care:Desk ; care:pose [ a care:Pose ; care:x 0.3 ; care:y -0.6 ; care:z 0.0 ] .
+:bottle a care:Bottle ; care:on :desk ; care:filled :water ; care:opened true ;
+    care:pose [ a care:Pose ; care:x 0.55 ; care:y -0.15 ; care:z 0.72 ] .
+:bowl a care:Bowl ; care:on :desk ; care:empty true ;
+    care:pose [ a care:Pose ; care:x 0.62 ; care:y 0.15 ; care:z 0.72 ] .
+"""
+
+WIPING_WORLD = _PREAMBLE + """
+:table a care:Table ; care:pose [ a care:Pose ; care:x 0.35 ; care:y -0.4 ; care:z 0.0 ] .
+:wiper a care:Wiper ; care:on :table ; care:pose [ a care:Pose ; care:x 0.48 ; care:y -0.25 ; care:z 0.72 ] .
+:window a care:Window ; care:pose [ a care:Pose ; care:x 0.72 ; care:y 0.2 ; care:z 0.72 ] .
+"""
+
+# The drawer's frame: the centre of its front face, x out of the front; turned a half turn.
+DRAWER_WORLD = _PREAMBLE + """
+:nightstand a care:NightStand ; care:pose [ a care:Pose ; care:x 0.65 ; care:y -0.225 ; care:z 0.0 ] .
+:drawer a care:Drawer ; care:partOf :nightstand ; care:open false ;
+    care:pose [ a care:Pose ; care:x 0.65 ; care:y 0.0 ; care:z 0.4 ;
+                care:qx 0 ; care:qy 0 ; care:qz 1 ; care:qw 0 ] .
+"""
+
+
+def world_kb(turtle: str) -> KnowledgeBase:
+    g = Graph()
+    for prefix, ns in PREFIXES.items():
+        g.bind(prefix, ns)
+    g.parse(data=turtle, format="turtle")
+    return KnowledgeBase(g)
+
+
+def pouring_kb() -> KnowledgeBase:
+    return world_kb(POURING_WORLD)
+
+
+def wiping_kb() -> KnowledgeBase:
+    return world_kb(WIPING_WORLD)
+
+
+def drawer_kb() -> KnowledgeBase:
+    return world_kb(DRAWER_WORLD)
+
+
+def clearance(kb: KnowledgeBase, name: str) -> float:
+    return kb.number(name, CARE.placeClearance)
+
+
 def pouring_view(ee: Array | None = None) -> tuple[KnowledgeBase, KBWorldView]:
-    kb = KnowledgeBase.from_scene("pouring")
+    kb = pouring_kb()
     return kb, kinematic_view(kb, translation([0.15, -0.15, 0.82]) if ee is None else ee)
 
 

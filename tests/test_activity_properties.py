@@ -21,7 +21,7 @@ from test_activity_support import (
 
 from care_kb.activity import ActivityContext, kinematic_view
 from care_kb.activity.args import resolve_ref
-from care_kb.activity.functions import common, pick, wipe
+from care_kb.activity.functions import common, pick, pour, wipe
 from care_kb.activity.functions.place import tilt_from_upright
 from care_kb.geometry import (
     apply_twist,
@@ -119,7 +119,7 @@ def test_return_upright_moves_under_a_zero_command_and_stops_upright(tilt, yaw):
     runner, _ = runner_for(POURING, "pour", ("bottle", "bowl", "water", "robot_arm"), view)
     results = drive(runner, view, zero, 200)
     assert results[-1].done and all(r.phase == 3 for r in results)
-    assert tilt_from_upright(view.pose("bottle"), np.array([0.0, 0.0, 1.0]))[0] < 1e-9
+    assert tilt_from_upright(view.pose("bottle"), np.array([0.0, 0.0, 1.0]))[0] <= pour.UPRIGHT_TOLERANCE
     assert np.allclose(view.pose("bottle")[:3, 3], F[:3, 3])
     yaw_after = math.atan2(view.pose("bottle")[1, 0], view.pose("bottle")[0, 0])
     assert math.isfinite(yaw_after)

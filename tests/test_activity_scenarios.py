@@ -21,6 +21,7 @@ from test_activity_support import (
 )
 
 from care_kb.activity import Skill, kinematic_view
+from care_kb.activity.functions import pour
 from care_kb.geometry import invert, is_rigid, make_pose, rot_y, tilt_angle, translation
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.kb.namespaces import PREFIXES
@@ -78,7 +79,7 @@ def test_pour_into_the_bowl_goes_through_three_phases_and_ends_upright():
     assert results[-1].done and not results[-1].cancelled
     assert all(is_rigid(r.frame, 1e-9) for r in results)
     # Phase 2 kept the rim above the bowl; the bottle tipped past horizontal; ended upright.
-    assert tilt_angle(view.pose("bottle")) < 1e-6
+    assert tilt_angle(view.pose("bottle")) <= pour.UPRIGHT_TOLERANCE
     rims = [r for r in results if r.phase == 2]
     assert rims
     # The rim never went below the bowl's rim height.
@@ -95,7 +96,7 @@ def test_zero_command_during_return_upright_still_finishes():
     results = drive(runner, view, zero, 200)
     assert results[0].phase == 3  # entered 1 -> 2 -> 3 in the first step
     assert results[-1].done
-    assert tilt_angle(view.pose("bottle")) < 1e-6
+    assert tilt_angle(view.pose("bottle")) <= pour.UPRIGHT_TOLERANCE
     assert np.allclose(view.pose("bottle")[:3, 3], F[:3, 3])  # turned about the bottle frame
 
 

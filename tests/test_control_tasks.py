@@ -94,7 +94,7 @@ def test_wiping_two_strokes_on_the_glass() -> None:
 
 
 def test_drawer_grasp_open_release() -> None:
-    session, reports, success, _ = _run("drawer")
+    session, _reports, success, _ = _run("drawer")
     try:
         kb, sim = session.world, session.sim
         assert success

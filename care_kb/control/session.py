@@ -24,6 +24,18 @@ from care_kb.robot import Kinematics, ik_reachability, load_robot
 from care_kb.sim.executor import Executor
 
 MODES = ("shared", "direct")
+START_OFFSET = (0.62, 0.0, 0.40)
+"""Where the hand starts, from the arm's base (m, base frame), pointing forward (+x): well
+inside the workspace, clear of the desk, so that every built-in task starts with room to move."""
+
+
+def start_configuration(kinematics: Kinematics, seed_q: np.ndarray) -> np.ndarray:
+    """Joint angles putting the hand at :data:`START_OFFSET`, pointing forward."""
+    base = kinematics.robot.base_pose
+    target = np.array([[0.0, 0.0, 1.0, START_OFFSET[0]], [0.0, 1.0, 0.0, START_OFFSET[1]],
+                       [-1.0, 0.0, 0.0, START_OFFSET[2]], [0.0, 0.0, 0.0, 1.0]])
+    result = kinematics.ik(base @ target, seed=seed_q, restarts=True)
+    return result.q if result.success else seed_q
 
 
 Box = tuple[tuple[float, float, float], tuple[float, float, float]]
@@ -55,6 +67,7 @@ class Session:
         self.kinematics = Kinematics(robot, seed=seed)
         self.sim = Executor(kb, mode="kinematic", gui=not headless, robot=robot,
                             manipulator=self.manipulator)
+        self.sim.reset_joints(start_configuration(self.kinematics, self.sim.joint_positions()))
         registry = GeometricRegistry.default()
         registry.use_frame_reachability(ik_reachability(Kinematics(robot, seed=seed)))
         self.engine = IntentionEngine(kb, manipulator=self.manipulator, registry=registry)

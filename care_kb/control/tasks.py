@@ -61,6 +61,22 @@ def _grasp_point(kb: KnowledgeBase, name: str) -> Callable[[Observation], Array]
     return lambda o: o.position_of(name) + np.array([0.0, 0.0, height])
 
 
+def _in_front_of(kb: KnowledgeBase, name: str, distance: float = 0.16) -> Callable[[Observation], Array]:
+    """A point at the object's grasp height, ``distance`` from it toward the arm's base: a
+    person brings the open hand level with the object before moving in, so that the fingers
+    do not come down on it from above."""
+    height = float(kb.grasps(name)[0].frame[2, 3])
+    base = kb.pose(kb.instances(CARE.Manipulator)[0])[:3, 3]
+
+    def target(o: Observation) -> Array:
+        p = o.position_of(name)
+        toward = base - p
+        toward[2] = 0.0
+        return p + distance * toward / np.linalg.norm(toward) + np.array([0.0, 0.0, height])
+
+    return target
+
+
 def _point_in(name: str, local: Array) -> Callable[[Observation], Array]:
     return lambda o: (np.asarray(o.objects[name]) @ np.append(local, 1.0))[:3]
 
@@ -71,6 +87,7 @@ def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
     spot[1] += 0.12
     height = float(kb.grasps("bottle")[0].frame[2, 3])
     return [
+        SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, label="in front of bottle"),
         SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
                 label="reach bottle"),
         SubGoal(lambda o: spot + [0.0, 0.0, height + 0.08], tolerance=0.02, dwell=0.1, label="carry"),
@@ -92,6 +109,7 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
     home = kb.pose("bottle")[:3, 3].copy()
     height = float(kb.grasps("bottle")[0].frame[2, 3])
     return [
+        SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, label="in front of bottle"),
         SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
                 label="reach bottle"),
         SubGoal(lambda o: o.position_of("bottle") + [0.0, 0.0, 0.15], latch=True, tolerance=0.02,

@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/python -m care_kb.run_default
+	$(BIN)/python -m care_kb.teleop
 
 test: $(STAMP)
 	$(BIN)/ruff check care_kb tests benchmarks

@@ -104,8 +104,8 @@ def _main(args: argparse.Namespace) -> int:
         session = stack.enter_context(
             Session.from_scene(scene, mode=args.mode, headless=headless, seed=args.seed))
         spec = args.input
-        if spec == "auto" and headless and not sys.stdin.isatty():
-            spec = "scripted"
+        if spec == "auto" and headless and (not os.environ.get("DISPLAY") or not sys.stdin.isatty()):
+            spec = "scripted"  # no display (or no terminal): the scripted operator does the task
         options: dict[str, object] = {}
         if args.dof is not None:
             options["dof"] = args.dof

@@ -12,6 +12,7 @@ user's grip command, and the matching PDDL effects keep the KB in step.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -86,9 +87,13 @@ class Controller:
         self._runners: dict[GroundAction, _Active] = {}
         self._last_read_back = 0.0
         self.completed: list[str] = []
+        self.timings: dict[str, float] = {}
+        """Seconds spent in each stage of the last step (benchmarks/step.py reports them)."""
 
     # ------------------------------------------------------------------- stepping
     def step(self, twist: Any, dt: float, grip: bool | None = None) -> StepReport:
+        clock = time.perf_counter
+        t0 = clock()
         self.t += dt
         events: list[dict[str, Any]] = []
         u, safety_events = self.command_filter.filter(twist, dt, self.t)
@@ -96,28 +101,37 @@ class Controller:
         commanded = apply_twist(self.ee, u, dt)
         candidates: list[Candidate] = []
         result: StepResult | None = None
+        t1 = t2 = clock()
         if self.command_filter.holding:
             target = self.ee  # deadman or rejected command: hold everything
         elif self.mode == "shared":
             candidates = self._choose(events)
+            t2 = clock()
             target = commanded
             if self.active is not None:
                 result = self.active.runner.step(commanded, self.ee)
                 target = result.frame
         else:
             target = commanded
+        t3 = clock()
         target = self._limit_frame(target, dt, events)
         self._move_to(target, events)
+        t4 = clock()
         if result is not None:
             self._run_skills(result, events)
         if self.mode == "direct" and grip is not None:
             self._direct_grip(grip, events)
         self.sim.step(1)
+        t5 = clock()
         if result is not None:
             self._finish(result, events)
         if self.t - self._last_read_back >= READ_BACK_PERIOD:
             self.sim.read_back()
             self._last_read_back = self.t
+        t6 = clock()
+        self.timings = {"inference": t2 - t1, "constraints": t3 - t2, "safety_ik": t4 - t3,
+                        "physics": t5 - t4, "kb": t6 - t5, "pipeline": (t4 - t0) + (t6 - t5),
+                        "total": t6 - t0}
         return self._report(u, commanded, candidates, result, events)
 
     def _choose(self, events: list[dict[str, Any]]) -> list[Candidate]:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from rdflib import RDF, BNode, Graph, URIRef
-from rdflib.plugins.sparql import prepareQuery
+from rdflib.plugins.sparql import prepareQuery, prepareUpdate
 from rdflib.query import Result
 
 from care_kb.errors import UserError, ValidationError
@@ -46,6 +46,7 @@ class KnowledgeBase(ObjectAccess):
         self._depth = 0
         self._validator = Validator()
         self._prepared: dict[str, Any] = {}
+        self._prepared_updates: dict[str, Any] = {}
         super().__init__(self.graph)
 
     # ----------------------------------------------------------------- loading and saving
@@ -191,12 +192,13 @@ class KnowledgeBase(ObjectAccess):
 
     def update(self, sparql: str, bindings: Mapping[str, Any] | None = None) -> Change:
         """Run a SPARQL UPDATE as one validated transaction; return what it changed."""
-        from rdflib.plugins.sparql import prepareUpdate
-
-        try:
-            prepared = prepareUpdate(sparql, initNs=dict(PREFIXES))
-        except Exception as exc:
-            raise UserError(f"SPARQL syntax error: {_one_line(exc)}") from exc
+        prepared = self._prepared_updates.get(sparql)
+        if prepared is None:
+            try:
+                prepared = prepareUpdate(sparql, initNs=dict(PREFIXES))
+            except Exception as exc:
+                raise UserError(f"SPARQL syntax error: {_one_line(exc)}") from exc
+            self._prepared_updates[sparql] = prepared
         captured: list[Change] = []
 
         def capture(change: Change) -> None:

@@ -1,0 +1,74 @@
+"""Per-step latency of the shared-autonomy pipeline, in the pouring scene, at each phase.
+
+    python benchmarks/step.py [--quick] --json
+
+The scripted operator performs the pouring task (pick, pour, place) in shared mode; every
+step's stage times are grouped by the activity phase active at that step. ``pipeline`` is the
+controller's own work (safety, inference, constraints, IK, skills, KB effects and read-back);
+``physics`` (one PyBullet step) is reported apart. Baseline: the same steps in direct mode
+(safety + IK only), measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from collections import defaultdict
+
+from care_kb.control.run import run
+from care_kb.control.session import Session
+from care_kb.control.tasks import task
+from care_kb.devices.scripted import ScriptedOperator
+
+STAGES = ("inference", "constraints", "safety_ik", "physics", "kb", "pipeline", "total")
+
+
+def _percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+
+def measure(mode: str, seconds: float, seed: int) -> dict[str, dict[str, list[float]]]:
+    the_task = task("pour")
+    groups: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    with Session.from_scene("pouring", mode=mode, seed=seed) as session:
+        operator = ScriptedOperator(the_task.subgoals(session.world), seed=seed,
+                                    dof="xyz" if mode == "shared" else "xyzrpy")
+
+        def record(report: object) -> None:
+            r = report  # StepReport
+            name = (r.activity or "none").split(" ")[0].lstrip("(")  # type: ignore[attr-defined]
+            key = f"{name}:{r.phase}" if mode == "shared" else "direct"  # type: ignore[attr-defined]
+            for stage, value in session.controller.timings.items():
+                groups[key][stage].append(value * 1000.0)
+                groups["all"][stage].append(value * 1000.0)
+
+        run(session, the_task, operator, seconds=seconds, on_step=record)
+    return groups
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a 15 s run instead of the whole task")
+    parser.add_argument("--json", action="store_true", help="one JSON object per line and case")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    seconds = 15.0 if args.quick else 60.0
+    shared = measure("shared", seconds, args.seed)
+    direct = measure("direct", seconds, args.seed)["all"]
+    base_median = statistics.median(direct["pipeline"])
+    for case, stages in sorted(shared.items()):
+        row: dict[str, object] = {"bench": "step", "case": case, "n": len(stages["total"])}
+        for stage in STAGES:
+            row[f"{stage}_median_ms"] = round(statistics.median(stages[stage]), 4)
+            row[f"{stage}_p99_ms"] = round(_percentile(stages[stage], 0.99), 4)
+        row["median_ms"] = row["pipeline_median_ms"]
+        row["p99_ms"] = row["pipeline_p99_ms"]
+        row["baseline"] = "direct_mode_pipeline"
+        row["baseline_median_ms"] = round(base_median, 4)
+        print(json.dumps(row) if args.json else row)
+
+
+if __name__ == "__main__":
+    main()

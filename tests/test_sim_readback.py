@@ -71,11 +71,12 @@ def test_moved_objects_are_written_in_one_transaction() -> None:
 def test_read_back_into_another_kb() -> None:
     kb = KnowledgeBase.from_scene("pouring")
     other = KnowledgeBase.from_scene("pouring")
+    x0 = kb.pose("bowl")[0, 3]
     with Executor(kb, mode="kinematic", gravity=0.0) as sim:
         sim.set_object_pose("bowl", translation([0.1, 0.0, 0.0]) @ kb.pose("bowl"))
         assert sim.read_back(other) == ["bowl"]
-    assert other.pose("bowl")[0, 3] == pytest.approx(0.72)
-    assert kb.pose("bowl")[0, 3] == pytest.approx(0.62)
+    assert other.pose("bowl")[0, 3] == pytest.approx(x0 + 0.1)
+    assert kb.pose("bowl")[0, 3] == pytest.approx(x0)
 
 
 def test_a_drawer_is_read_back_at_its_joint_displaced_frame() -> None:
@@ -86,7 +87,7 @@ def test_a_drawer_is_read_back_at_its_joint_displaced_frame() -> None:
         assert sim.read_back() == ["drawer"]  # the night stand did not move
         expected = closed @ translation([0.2, 0.0, 0.0])
         assert np.allclose(kb.pose("drawer"), expected, atol=1e-9)
-        assert expected[0, 3] == pytest.approx(0.45)  # out of the front, towards the robot
+        assert expected[0, 3] == pytest.approx(closed[0, 3] - 0.2)  # out of the front, towards the robot
     # a world saved with the drawer open is rebuilt open, at the same frame
     with Executor(kb) as again:
         assert again.joint_value("drawer") == pytest.approx(0.2)

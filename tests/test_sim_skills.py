@@ -170,10 +170,8 @@ def test_bind_refuses_static_objects_and_a_second_object(breakfast) -> None:
 
 # ------------------------------------------------------------------------ drawer and door
 def test_a_bound_drawer_handle_moved_along_the_axis_opens_the_drawer() -> None:
-    # the scene's night stand 15 cm further away: at x = 0.65 the arm can pull the handle
-    # only 0.19 m of the drawer's 0.30 m travel (the hand gets too close to the base)
+    # the scene's night stand stands where the arm can pull the handle the drawer's whole travel
     kb = KnowledgeBase.from_scene("drawer")
-    kb.set_poses([(n, translation([0.15, 0.0, 0.0]) @ kb.pose(n)) for n in ("nightstand", "drawer")])
     with Executor(kb, mode="kinematic") as sim:
         kin = Kinematics(sim.robot)
         q = at_grasp(sim, kin, "drawer")

@@ -36,9 +36,16 @@ Array = np.ndarray
 
 READ_BACK_PERIOD = 0.1
 """Seconds of simulated time between writes of the simulator's poses into the KB."""
+IK_ACCEPT_POSITION = 2e-3
+IK_ACCEPT_ROTATION = 2e-2
+"""A warm-started IK that stops short of its 1e-5 tolerance (near a joint limit or a
+singularity) is still followed when its best iterate is this close (m, rad): damped least
+squares tracks with a small residual, as a Cartesian controller would, instead of freezing."""
 MAX_JOINT_STEP = 0.05
 """Largest joint motion (rad) in one step: the IK never jumps across the workspace."""
 TOP_CANDIDATES = 3
+REENGAGE_DISTANCE = 0.03
+"""After an activity completes, the hand moves this far (m) before another one may engage."""
 CANDIDATES_TRIED = 4
 """How many of the nearest candidates may engage in one step (the rest are too far anyway)."""
 """How many ranked candidates a step report carries."""
@@ -85,6 +92,7 @@ class Controller:
         self.t = 0.0
         self.active: _Active | None = None
         self._runners: dict[GroundAction, _Active] = {}
+        self._rest_point: Array | None = None
         self._last_read_back = 0.0
         self.completed: list[str] = []
         self.timings: dict[str, float] = {}
@@ -135,28 +143,35 @@ class Controller:
         return self._report(u, commanded, candidates, result, events)
 
     def _choose(self, events: list[dict[str, Any]]) -> list[Candidate]:
-        """Infer the activity while none has changed the world yet (thesis 4.1, 4.3).
+        """Infer the activity while none is engaged (thesis 4.1, 4.3).
 
         The candidates are ranked by the distance to their focus; the active activity is the
         nearest one whose first phase is entered (its phase-shift test passes), so a bottle
         carried over the desk is not taken for "place it" while the user heads for the bowl.
-        An engaged activity that has not changed the world is dropped for a nearer one that
-        engages: the user moving elsewhere cancels it.
+        An engaged activity stays until it completes or its own phase shifts cancel it (the
+        user moved away) — even if its symbolic candidate drops out meanwhile (a geometric
+        precondition evaluated for the hand's current pose). Right after an activity
+        completes, none engages until the hand has moved :data:`REENGAGE_DISTANCE` away: the
+        hand that just let go of the bottle, still at its grasp, must not take it again.
         """
         candidates = self.engine.candidates(ee=self.ee[:3, 3])
-        if self.active is not None and self.active.runner.latched:
+        if self.active is not None and self.active.runner.phase > 0:
             return candidates
+        if self._rest_point is not None:
+            if float(np.linalg.norm(self.ee[:3, 3] - self._rest_point)) < REENGAGE_DISTANCE:
+                self.active = None
+                return candidates
+            self._rest_point = None
         chosen: _Active | None = None
         for candidate in candidates[:CANDIDATES_TRIED]:
             active = self._runner_for(candidate.action)
-            if active.runner.phase > 0 or active.runner.ready():
+            if active.runner.ready():
                 chosen = active
                 break
         if chosen is None and candidates:
             chosen = self._runner_for(candidates[0].action)
         if chosen is not None and (self.active is None or chosen.action != self.active.action):
             events.append({"kind": "candidate", "t": self.t, "action": str(chosen.action)})
-            self._runners.pop(self.active.action, None) if self.active is not None else None
         self.active = chosen
         return candidates
 
@@ -182,7 +197,12 @@ class Controller:
         if np.allclose(target, self.ee, atol=1e-12):
             return
         result = self.kin.ik(target, seed=self.q, restarts=False)
-        if not result.success:
+        close_enough = (result.position_error <= IK_ACCEPT_POSITION
+                        and result.rotation_error <= IK_ACCEPT_ROTATION)
+        if not result.success and close_enough:
+            events.append({"kind": "ik_approximate", "t": self.t,
+                           "position_error": float(result.position_error)})
+        elif not result.success:
             self.command_filter.hold(self.t, "ik_failure")
             events.append({"kind": "ik_failure", "t": self.t, "message": result.message,
                            "position_error": float(result.position_error)})
@@ -214,6 +234,7 @@ class Controller:
             events.append({"kind": "activity_done", "t": self.t, "action": str(action)})
             self.active = None
             self._runners.clear()  # the world changed: the candidates are new
+            self._rest_point = self.ee[:3, 3].copy()
         elif result.cancelled:
             events.append({"kind": "activity_cancelled", "t": self.t, "action": str(action)})
             self._runners.pop(action, None)

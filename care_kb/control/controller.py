@@ -150,9 +150,11 @@ class Controller:
         carried over the desk is not taken for "place it" while the user heads for the bowl.
         An engaged activity stays until it completes or its own phase shifts cancel it (the
         user moved away) — even if its symbolic candidate drops out meanwhile (a geometric
-        precondition evaluated for the hand's current pose). Right after an activity
-        completes, none engages until the hand has moved :data:`REENGAGE_DISTANCE` away: the
-        hand that just let go of the bottle, still at its grasp, must not take it again.
+        precondition evaluated for the hand's current pose). Right after an activity that
+        leaves the hand empty completes, none engages until the hand has moved
+        :data:`REENGAGE_DISTANCE` away: the hand that just let go of the bottle, still at its
+        grasp, must not take it again. (After a grasp the next activity — pull the drawer,
+        carry the bottle — engages at once.)
         """
         candidates = self.engine.candidates(ee=self.ee[:3, 3])
         if self.active is not None and self.active.runner.phase > 0:
@@ -234,7 +236,8 @@ class Controller:
             events.append({"kind": "activity_done", "t": self.t, "action": str(action)})
             self.active = None
             self._runners.clear()  # the world changed: the candidates are new
-            self._rest_point = self.ee[:3, 3].copy()
+            if self.sim.bound is None:  # the hand just let go: do not take it again at once
+                self._rest_point = self.ee[:3, 3].copy()
         elif result.cancelled:
             events.append({"kind": "activity_cancelled", "t": self.t, "action": str(action)})
             self._runners.pop(action, None)

@@ -291,7 +291,7 @@ def test_above_and_frame_above_toolframe(kb):
     )
 
 
-def test_return_upright_turns_back_by_steps_about_the_bottle_frame(kb):
+def test_return_upright_turns_back_by_steps_about_the_hand(kb):
     F = make_pose(rot_z(0.4) @ rot_x(2.0), [0.62, 0.0, 1.0])
     ctx, _ = _pour_ctx(kb, F)
     args = refs(ctx, POUR, "src", "src.upright")
@@ -299,7 +299,8 @@ def test_return_upright_turns_back_by_steps_about_the_bottle_frame(kb):
     out = pour.return_upright(ctx, args, cur, cur)
     new_F = out @ invert(cur) @ F
     assert tilt_angle(new_F) == pytest.approx(2.0 - pour.RETURN_STEP)
-    assert np.allclose(new_F[:3, 3], F[:3, 3])
+    assert np.allclose(out[:3, 3], cur[:3, 3])  # the hand stays where it is, only turns
+    assert not np.allclose(new_F[:3, 3], F[:3, 3])
     assert not pour.return_upright.finished(ctx, args, cur)  # type: ignore[attr-defined]
 
 

@@ -116,11 +116,12 @@ def test_return_upright_moves_under_a_zero_command_and_stops_upright(tilt, yaw):
         R = rot_z(yaw) @ rot_x(2.0)
     F = make_pose(R, np.array([0.62, 0.15, 0.90]) - 0.24 * R[:, 2])  # the rim over the bowl
     view = holding(POURING, "bottle", F)
+    hand = view.frame("ee")[:3, 3].copy()
     runner, _ = runner_for(POURING, "pour", ("bottle", "bowl", "water", "robot_arm"), view)
     results = drive(runner, view, zero, 200)
     assert results[-1].done and all(r.phase == 3 for r in results)
     assert tilt_from_upright(view.pose("bottle"), np.array([0.0, 0.0, 1.0]))[0] <= pour.UPRIGHT_TOLERANCE
-    assert np.allclose(view.pose("bottle")[:3, 3], F[:3, 3])
+    assert np.allclose(view.frame("ee")[:3, 3], hand, atol=1e-9)  # turned about the hand
     yaw_after = math.atan2(view.pose("bottle")[1, 0], view.pose("bottle")[0, 0])
     assert math.isfinite(yaw_after)
 

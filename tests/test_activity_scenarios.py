@@ -92,12 +92,13 @@ def test_zero_command_during_return_upright_still_finishes():
     R = rot_y(2.0)
     F = make_pose(R, np.array([0.62, 0.15, 0.90]) - 0.24 * R[:, 2])  # the rim over the bowl
     view = holding(kb, "bottle", F)
+    hand = view.frame("ee")[:3, 3].copy()
     runner, _ = runner_for(kb, "pour", ("bottle", "bowl", "water", "robot_arm"), view)
     results = drive(runner, view, zero, 200)
     assert results[0].phase == 3  # entered 1 -> 2 -> 3 in the first step
     assert results[-1].done
     assert tilt_angle(view.pose("bottle")) <= pour.UPRIGHT_TOLERANCE
-    assert np.allclose(view.pose("bottle")[:3, 3], F[:3, 3])  # turned about the bottle frame
+    assert np.allclose(view.frame("ee")[:3, 3], hand, atol=1e-9)  # turned about the hand
 
 
 def test_place_back_on_the_desk_releases_within_a_centimetre():

@@ -121,9 +121,11 @@ def _upright_finished(ctx: ActivityContext, args: Sequence[Any], current: Array)
 @REGISTRY.geometric("return_upright")
 @autonomous(_upright_finished)
 def return_upright(ctx: ActivityContext, args: Sequence[Any], commanded: Array, current: Array) -> Array:
-    """Phase 3: back to upright, ``RETURN_STEP`` per step, rotating about the bottle frame —
-    the phase-1 tilt reversed (the thesis' smoother alternative to an upright reset): the rim
-    rises away from the target, the heading is kept. Autonomous; ends upright."""
+    """Phase 3: back to upright, ``RETURN_STEP`` per step, turning the bottle about a line
+    through the hand (the thesis leaves the transition to the arm controller). Turning about
+    the bottle frame instead — the phase-1 tilt reversed — swings the hand up by the bottle's
+    length and often out of the arm's reach: with the scripted operator it stalled 3 of 8
+    pours. The heading is kept. Autonomous; ends upright."""
     src, up = args
     assert isinstance(src, ObjectArg) and isinstance(up, UprightArg)
     F = src.world(ctx)
@@ -131,4 +133,4 @@ def return_upright(ctx: ActivityContext, args: Sequence[Any], commanded: Array, 
     if angle <= UPRIGHT_TOLERANCE:
         return np.array(current, dtype=float)
     g = grip(ctx, src.name, current)
-    return hand_for(rotate_about_line(F, F[:3, 3], k, min(angle, RETURN_STEP)), g)
+    return hand_for(rotate_about_line(F, current[:3, 3], k, min(angle, RETURN_STEP)), g)

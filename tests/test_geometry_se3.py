@@ -204,3 +204,14 @@ def test_rotation_angle_by_hand():
     assert rotation_angle(np.eye(3), rot_y(math.pi)) == pytest.approx(math.pi)
     # accurate for tiny angles, where arccos((tr − 1)/2) would return 0 or ~1e-8 noise
     assert rotation_angle(np.eye(4), make_pose(rot_z(1e-9), [0, 0, 0])) == pytest.approx(1e-9)
+
+
+def test_rotation_vector_inverts_rodrigues_including_half_turns() -> None:
+    # hand-checked: a quarter turn about z is (0, 0, pi/2); a half turn about x is (pi, 0, 0)
+    from care_kb.geometry import rodrigues, rotation_vector
+
+    assert np.allclose(rotation_vector(rodrigues([0, 0, 1], np.pi / 2)), [0, 0, np.pi / 2])
+    assert np.allclose(np.abs(rotation_vector(rodrigues([1, 0, 0], np.pi))), [np.pi, 0, 0])
+    assert np.allclose(rotation_vector(np.eye(3)), 0.0)
+    axis = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
+    assert np.allclose(rotation_vector(rodrigues(axis, 2.5)), 2.5 * axis)

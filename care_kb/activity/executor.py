@@ -43,7 +43,7 @@ from care_kb.activity.context import ActivityContext, Skill
 from care_kb.activity.functions.common import finished_predicate
 from care_kb.activity.model import Activity, ConstraintType
 from care_kb.activity.registry import REGISTRY, ConstraintRegistry
-from care_kb.geometry import orthonormalize, rodrigues, rotation_angle
+from care_kb.geometry import orthonormalize, rodrigues, rotation_vector
 
 Array = np.ndarray
 
@@ -63,18 +63,6 @@ class StepResult:
     label: str = ""
 
 
-def _rotation_vector(R: Array) -> Array:
-    angle = rotation_angle(np.eye(3), R)
-    if angle < 1e-15:
-        return np.zeros(3)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    n = float(np.linalg.norm(w))
-    if n < 1e-12:
-        vals, vecs = np.linalg.eigh(0.5 * (R + R.T))
-        return np.asarray(vecs[:, int(np.argmax(vals))] * angle, dtype=float)
-    return np.asarray(w / n * angle, dtype=float)
-
-
 def apply_range(commanded: Array, constrained: Array, axes: tuple[int, ...]) -> Array:
     """``commanded`` with the Cartesian axes in ``axes`` taken from ``constrained``."""
     out = np.array(commanded, dtype=float)
@@ -85,7 +73,7 @@ def apply_range(commanded: Array, constrained: Array, axes: tuple[int, ...]) -> 
     if len(rot) == 3:
         out[:3, :3] = constrained[:3, :3]
     elif rot:
-        w = _rotation_vector(constrained[:3, :3] @ commanded[:3, :3].T)
+        w = rotation_vector(constrained[:3, :3] @ commanded[:3, :3].T)
         masked = np.zeros(3)
         masked[rot] = w[rot]
         n = float(np.linalg.norm(masked))

@@ -46,6 +46,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from care_kb.geometry import rotation_vector
+
 Array = npt.NDArray[np.float64]
 
 
@@ -358,28 +360,8 @@ def frame_twist(T_from: npt.ArrayLike, T_to: npt.ArrayLike, dt: float) -> Array:
         out[3:] = math.nan
         return out
     R = B[:3, :3] @ A[:3, :3].T
-    out[3:] = _rotation_vector(R) / dt
+    out[3:] = rotation_vector(R) / dt
     return out
-
-
-def _rotation_vector(R: Array) -> Array:
-    """Axis·angle of rotation matrix ``R`` (angle in [0, π])."""
-    c = max(-1.0, min(1.0, 0.5 * (float(np.trace(R)) - 1.0)))
-    angle = math.acos(c)
-    if angle < 1e-12:
-        return np.zeros(3)
-    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    s = float(np.linalg.norm(axis))
-    if angle > math.pi - 1e-6 or s < 1e-9:  # near π the antisymmetric part vanishes
-        M = 0.5 * (R + np.eye(3))
-        k = int(np.argmax(np.diag(M)))
-        a = M[:, k] / math.sqrt(max(float(M[k, k]), 1e-300))
-        a = a / np.linalg.norm(a)
-        if s > 1e-12 and float(np.dot(a, axis)) < 0.0:
-            a = -a
-        result: Array = a * angle
-        return result
-    return axis / s * angle
 
 
 def clamp_joint_step(q_now: npt.ArrayLike, q_target: npt.ArrayLike, max_step: float | npt.ArrayLike) -> Array:

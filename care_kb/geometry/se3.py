@@ -272,3 +272,27 @@ def apply_twist(T: npt.ArrayLike, twist: npt.ArrayLike, dt: float) -> Array:
     if speed >= EPS and dt != 0.0:
         out[:3, :3] = rodrigues(w, speed * dt) @ Tm[:3, :3]
     return out
+
+
+def rotation_vector(R: npt.ArrayLike) -> Array:
+    """Axis·angle (the log map) of a rotation matrix or pose, angle in [0, π].
+
+    Near π the antisymmetric part vanishes, so the axis comes from the symmetric part, signed
+    to agree with what is left of the antisymmetric part.
+    """
+    M = np.asarray(R, dtype=float)[:3, :3]
+    c = max(-1.0, min(1.0, 0.5 * (float(np.trace(M)) - 1.0)))
+    angle = math.acos(c)
+    if angle < 1e-12:
+        return np.zeros(3)
+    axis = np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+    s = float(np.linalg.norm(axis))
+    if angle > math.pi - 1e-6 or s < 1e-9:
+        S = 0.5 * (M + np.eye(3))
+        k = int(np.argmax(np.diag(S)))
+        a = S[:, k] / math.sqrt(max(float(S[k, k]), 1e-300))
+        a = a / np.linalg.norm(a)
+        if s > 1e-12 and float(np.dot(a, axis)) < 0.0:
+            a = -a
+        return np.asarray(a * angle, dtype=float)
+    return np.asarray(axis / s * angle, dtype=float)

@@ -26,7 +26,7 @@ from care_kb.geometry import (
     pour_phase1,
     pour_phase2,
     rotate_about_line,
-    rotation_angle,
+    rotation_vector,
     tilt_angle,
 )
 
@@ -40,18 +40,6 @@ RETURN_STEP = 0.05
 UPRIGHT_TOLERANCE = 1e-3
 
 
-def _rotation_vector(R: Array) -> Array:
-    angle = rotation_angle(np.eye(3), R)
-    if angle < 1e-12:
-        return np.zeros(3)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    n = float(np.linalg.norm(w))
-    if n < 1e-12:  # a half turn: the axis from the symmetric part
-        vals, vecs = np.linalg.eigh(0.5 * (R + R.T))
-        return np.asarray(vecs[:, int(np.argmax(vals))] * angle, dtype=float)
-    return np.asarray(w / n * angle, dtype=float)
-
-
 def pour_angle(commanded: Array, current: Array, F: Array, Tc: Array, axis: Array) -> float:
     """The tilt angle of one step from the user's command (see the module docstring)."""
     toward = Tc[:3, 3] - F[:3, 3]
@@ -60,7 +48,7 @@ def pour_angle(commanded: Array, current: Array, F: Array, Tc: Array, axis: Arra
     theta = 0.0
     if n > 1e-9:
         theta += POUR_GAIN * float((commanded[:3, 3] - current[:3, 3]) @ (toward / n))
-    theta += float(_rotation_vector(commanded[:3, :3] @ current[:3, :3].T) @ axis)
+    theta += float(rotation_vector(commanded[:3, :3] @ current[:3, :3].T) @ axis)
     return theta
 
 

@@ -42,12 +42,12 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-from rdflib import RDF, BNode, Graph, Literal, URIRef
+from rdflib import RDF, Graph, Literal, URIRef
 from rdflib.plugins.sparql import prepareUpdate
 
+from care_kb.geometry import translation
 from care_kb.kb import CARE, PREFIXES, WORLD, KnowledgeBase, fastshacl
-from care_kb.kb.objects import pose_triples
+from care_kb.kb.objects import add_pose
 from care_kb.kb.validation import Validator
 
 PLACES = 4  # a table holds PLACES x PLACES objects, 0.2 m apart
@@ -61,7 +61,7 @@ def make_world(n_objects: int) -> Graph:
     arm = WORLD.robot_arm
     g.add((arm, RDF.type, CARE.Manipulator))
     g.add((arm, CARE.free, Literal(True)))
-    _pose(g, arm, 0.0, 0.0, 0.6)
+    add_pose(g, arm, translation([0.0, 0.0, 0.6]))
     for content in ("Water", "Juice", "Coffee", "Milk", "Cereal"):
         g.add((WORLD[content.lower()], RDF.type, CARE[content]))
     per_table = PLACES * PLACES
@@ -71,13 +71,13 @@ def make_world(n_objects: int) -> Graph:
         x0 = 1.0 * t
         g.add((table, RDF.type, CARE.Table))
         g.add((table, CARE.clean, Literal(False)))
-        _pose(g, table, x0, -0.4, 0.0)
+        add_pose(g, table, translation([x0, -0.4, 0.0]))
         for k in range(min(per_table, n_objects - t * per_table)):
             i = t * per_table + k
             obj = WORLD[f"obj{i}"]
             x = x0 + 0.1 + 0.2 * (k % PLACES)
             y = -0.3 + 0.2 * (k // PLACES)
-            _pose(g, obj, x, y, 0.72)
+            add_pose(g, obj, translation([x, y, 0.72]))
             g.add((obj, CARE.on, table))
             if i % 2 == 0:
                 g.add((obj, RDF.type, CARE.Bottle))
@@ -90,13 +90,6 @@ def make_world(n_objects: int) -> Graph:
     return g
 
 
-def _pose(g: Graph, subject: URIRef, x: float, y: float, z: float) -> None:
-    node = BNode()
-    g.add((subject, CARE.pose, node))
-    T = np.eye(4)
-    T[:3, 3] = (x, y, z)
-    for triple in pose_triples(node, T):
-        g.add(triple)
 
 
 class Samples(list[float]):

@@ -24,11 +24,11 @@ import random
 from collections import Counter
 from typing import Any
 
-import numpy as np
-from rdflib import RDF, BNode, Literal
+from rdflib import RDF, Literal
 
+from care_kb.geometry import translation
 from care_kb.kb import CARE, WORLD, KnowledgeBase
-from care_kb.kb.objects import pose_triples
+from care_kb.kb.objects import add_pose
 
 CONTENTS = ("water", "juice", "coffee", "milk", "cereal")
 KINDS = (  # (name prefix, class, share, fill probability, contents it may hold)
@@ -63,7 +63,7 @@ def make_world(n_objects: int, seed: int = 0, *, rooms: int = 1, validate: bool 
         arm = WORLD.robot_arm
         g.add((arm, RDF.type, CARE.Manipulator))
         g.add((arm, CARE.free, Literal(True)))
-        _pose(g, arm, 0.0, 0.0, 0.6)
+        add_pose(g, arm, translation([0.0, 0.0, 0.6]))
         for content in CONTENTS:
             g.add((WORLD[content], RDF.type, CARE[content.capitalize()]))
 
@@ -81,7 +81,7 @@ def make_world(n_objects: int, seed: int = 0, *, rooms: int = 1, validate: bool 
         with kb.transaction(validate=validate) as g:
             g.add((table, RDF.type, CARE.Table))
             g.add((table, CARE.clean, Literal(False)))
-            _pose(g, table, tx, ty, 0.0)
+            add_pose(g, table, translation([tx, ty, 0.0]))
             for place in places:
                 prefix, cls, _, fill, holds = rng.choices(KINDS, weights=shares)[0]
                 obj = WORLD[f"{prefix}_{index}"]
@@ -89,7 +89,7 @@ def make_world(n_objects: int, seed: int = 0, *, rooms: int = 1, validate: bool 
                 px = tx + (place % PLACES + 0.5) * TABLE_SIZE / PLACES
                 py = ty + (place // PLACES + 0.5) * TABLE_SIZE / PLACES
                 g.add((obj, RDF.type, cls))
-                _pose(g, obj, px, py, TABLE_HEIGHT)
+                add_pose(g, obj, translation([px, py, TABLE_HEIGHT]))
                 g.add((obj, CARE.on, table))
                 filled = rng.random() < fill
                 if filled:
@@ -108,13 +108,6 @@ def describe(kb: KnowledgeBase) -> dict[str, Any]:
     return dict(sorted(counts.items()))
 
 
-def _pose(g: Any, iri: Any, x: float, y: float, z: float) -> None:
-    node = BNode()
-    g.add((iri, CARE.pose, node))
-    T = np.eye(4)
-    T[:3, 3] = (x, y, z)
-    for triple in pose_triples(node, T):
-        g.add(triple)
 
 
 if __name__ == "__main__":

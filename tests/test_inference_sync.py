@@ -21,7 +21,7 @@ from care_kb.geometry import translation
 from care_kb.inference import IntentionEngine
 from care_kb.inference import sync as sync_module
 from care_kb.kb import CARE, WORLD, KnowledgeBase
-from care_kb.kb.objects import pose_triples
+from care_kb.kb.objects import add_pose
 from care_kb.symbolic.facts import apply_effects
 from care_kb.symbolic.types import Condition, Fact, GroundAction
 
@@ -44,10 +44,7 @@ def add_object(
     iri = WORLD[name]
     with kb.transaction() as g:
         g.add((iri, RDF.type, CARE[cls]))
-        node = rdflib.BNode()
-        g.add((iri, CARE.pose, node))
-        for t in pose_triples(node, translation(xyz)):
-            g.add(t)
+        add_pose(g, iri, translation(xyz))
         if on is not None:
             g.add((iri, CARE.on, WORLD[on]))
         if held:

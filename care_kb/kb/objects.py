@@ -62,6 +62,15 @@ def pose_triples(node: BNode, T: Array) -> list[tuple[Any, Any, Any]]:
     return triples
 
 
+def add_pose(graph: Graph, subject: Any, T: Array) -> BNode:
+    """State ``subject care:pose [ … ]`` for the 4×4 frame ``T``; the new pose node."""
+    node = BNode()
+    graph.add((subject, CARE.pose, node))
+    for triple in pose_triples(node, np.asarray(T, dtype=float)):
+        graph.add(triple)
+    return node
+
+
 class ObjectAccess:
     """Reads (and pose writes) on world instances; mixed into the KnowledgeBase."""
 
@@ -211,10 +220,7 @@ class ObjectAccess:
                 for old in list(graph.objects(iri, CARE.pose)):
                     graph.remove((old, None, None))
                     graph.remove((iri, CARE.pose, old))
-                node = BNode()
-                graph.add((iri, CARE.pose, node))
-                for triple in pose_triples(node, np.asarray(T, dtype=float)):
-                    graph.add(triple)
+                add_pose(graph, iri, T)
 
     def set_pose(self, name: str, T: Array) -> None:
         self.set_poses([(name, T)])

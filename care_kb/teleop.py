@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--world", type=Path, help="a world file (Turtle)")
     parser.add_argument("--mode", default="shared", help="shared (default) or direct")
     parser.add_argument("--input", default="auto", help="auto|keyboard|spacemouse|lsl|scripted|replay:FILE")
-    parser.add_argument("--task", help=f"one of {', '.join(TASKS)} (default: the scene's)")
+    parser.add_argument("--task", help=f"one of {', '.join(TASKS)} (default: the scene's; alone, it picks its own scene)")
     parser.add_argument("--dof", default=None, help="xyz (default: rotations off) or xyzrpy")
     parser.add_argument("--gui", action="store_true", help="show the PyBullet GUI")
     parser.add_argument("--seconds", type=float, default=120.0, help="time limit (simulated seconds)")
@@ -51,11 +51,14 @@ def build_parser() -> argparse.ArgumentParser:
 def _validate(args: argparse.Namespace) -> tuple[str, str]:
     if args.mode not in MODES:
         raise UserError(f"unknown mode {args.mode!r}; expected one of: {', '.join(MODES)}")
-    scene = str(args.world) if args.world else (args.scene or DEFAULT_SCENE)
+    if args.task is not None:
+        task(args.task)  # unknown task → UserError with the valid ones
+    # A task named alone runs in its own scene (``--task wipe`` means the wiping scene).
+    default_scene = TASKS[args.task].scene if args.task else DEFAULT_SCENE
+    scene = str(args.world) if args.world else (args.scene or default_scene)
     if not args.world and scene not in scene_names():
         raise UserError(f"unknown scene {scene!r}; expected one of: {', '.join(scene_names())}")
     name = args.task or DEFAULT_TASK_OF_SCENE.get(Path(scene).stem, "pick-place")
-    task(name)  # unknown task → UserError with the valid ones
     spec = args.input.split(":", 1)[0]
     if spec not in DEFAULT_SPECS:
         raise UserError(f"unknown input {args.input!r}; expected one of: {', '.join(DEFAULT_SPECS)}")

@@ -153,6 +153,23 @@ def test_fixture_step_by_hand():
     assert printed[0] < 0 < fixture_step(p, t, [0.02, 0.01, 0])[0]
 
 
+def test_fixture_step_pushing_on_along_the_approach_is_toward_the_target():
+    # Target (0.1, 0, 0) straight down the approach â = -z from (0.1, 0.003, 0.001): û is
+    # almost −y, the user pushes down (d = (0, 0, −0.01)): d·û ≈ −0.003 < 0 would pass through
+    # the object; with the approach the hand advances min(max(d·û, d·â), dist) along û.
+    p, t = np.array([0.1, 0.003, 0.001]), np.array([0.1, 0.0, 0.0])
+    dist = float(np.linalg.norm(t - p))
+    out = fixture_step(p, t, [0.0, 0.0, -0.01], approach=[0.0, 0.0, -1.0])
+    np.testing.assert_allclose(out, t)  # 0.01 ≥ dist ≈ 0.0032: stops at the target
+    assert dist < 0.01
+    # A small push (1 mm) advances 1 mm along the line, not along the command.
+    out = fixture_step(p, t, [0.0, 0.0, -0.001], approach=[0.0, 0.0, -1.0])
+    np.testing.assert_allclose(out, p + 0.001 * (t - p) / dist)
+    # Pulling back against the approach and away from the target still passes (cancel).
+    np.testing.assert_allclose(fixture_step(p, t, [0.0, 0.01, 0.01], approach=[0.0, 0.0, -1.0]),
+                               p + [0.0, 0.01, 0.01])
+
+
 def test_finger_distances_by_hand():
     # Hand now at (0.5, 0, 0); thumb and forefinger 5 cm either side along x, 2 cm along y,
     # 10 cm ahead: relative d_{e,t} (32) = (±0.05, 0.02, 0.1).

@@ -199,6 +199,20 @@ def test_fixture_step_never_passes_target(current, target, d):
         np.testing.assert_allclose(out, current + d)  # away: passes through
 
 
+@given(points, points, steps, steps)
+def test_fixture_step_with_approach_never_passes_target(current, target, d, approach):
+    # Whatever the approach direction, a command that pushes along it or toward the target
+    # stays on the segment to the target: the hand is never pushed through the object.
+    dist = float(np.linalg.norm(target - current))
+    assume(dist > 1e-6 and np.linalg.norm(approach) > 1e-6)
+    u = (target - current) / dist
+    out = fixture_step(current, target, d, approach=approach)
+    if d @ u >= 0 or d @ approach > 0:
+        assert on_segment(out, current, target)
+    else:
+        np.testing.assert_allclose(out, current + d)
+
+
 @given(points, points, st.lists(steps, min_size=1, max_size=40))
 def test_fixture_sequence_stays_on_segment(start, target, commands):
     # A user who keeps pushing towards the target (any sideways part, any size) moves along

@@ -149,6 +149,12 @@ def fixture_step(
     arrived (within :data:`ARRIVED`) the line has no direction: with an ``approach``
     direction (the way the hand came in, e.g. a grasp's z axis) a command along it holds the
     hand at the target and one against it leaves; without one, every command leaves.
+
+    With an ``approach`` direction ``â``, a command that pushes on along it (``d·â > 0``) also
+    counts as toward the target and advances ``min(max(d·û, d·â), ‖target − p‖)`` along the
+    line. Without this, a hand a few millimetres beside the grasp, pushed on into the object
+    (a noisy ``d`` nearly perpendicular to ``û``, or ``û`` pointing back once a residual put
+    the hand past the target), would count as "away" and pass through the object unprojected.
     ``current`` and ``target`` may be poses or positions; the new position is returned.
     """
     p = point(current, "current")
@@ -161,6 +167,12 @@ def fixture_step(
         return np.asarray(p + d, dtype=float)
     u = delta / dist
     s = float(d @ u)
+    if approach is not None:
+        a = vec3(approach, "approach")
+        norm_a = float(np.linalg.norm(a))
+        along = float(d @ a) / norm_a if norm_a > 0.0 else 0.0
+        if along > 0.0:
+            s = max(s, along)
     if s < 0.0:
         return np.asarray(p + d, dtype=float)
     if s >= dist:

@@ -17,13 +17,13 @@ def pose_at(p):
     return T
 
 
-def simulate(op, start, objects=None, seconds=20.0, stop_when_finished=True):
+def simulate(op, start, objects=None, seconds=20.0, stop_when_finished=True, t0=0.0):
     """Kinematic hand: the operator sees the hand and the objects; returns positions and commands."""
     p = np.array(start, dtype=float)
     objects = objects or {}
     path, commands = [p.copy()], []
-    t = 0.0
-    while t < seconds:
+    t = t0
+    while t < t0 + seconds:
         t += DT
         op.observe(Observation(ee_position=p.copy(), objects=objects), t)
         u = op.read(t)
@@ -144,6 +144,21 @@ def test_done_predicate_and_timeout():
     assert [(r.label, r.status) for r in op.history] == [("pour", "done"), ("far", "timeout")]
     assert op.finished
     assert np.all(op.read(100.0) == 0.0)
+
+
+def test_skip_predicate_moves_on_without_going_there():
+    # The first sub-goal is far away; once the observation says "moot" the operator moves on
+    # at once (no motion toward it afterwards) and records it as skipped.
+    moot = {"now": False}
+    op = ScriptedOperator(
+        [SubGoal([5, 0, 0], skip=lambda o: moot["now"], label="far"), SubGoal([0, 0.1, 0], label="near")],
+        seed=0, direction_noise=0.0, wrong_move_rate=0.0,
+    )
+    path, _, t = simulate(op, [0, 0, 0], seconds=1)
+    assert op.current_index == 0 and path[-1][0] > 0.01  # heading for the far one
+    moot["now"] = True
+    simulate(op, path[-1], seconds=5, t0=t)
+    assert [(r.label, r.status) for r in op.history] == [("far", "skipped"), ("near", "reached")]
 
 
 def test_observe_callable_is_polled():

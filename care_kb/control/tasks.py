@@ -87,7 +87,8 @@ def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
     spot[1] += 0.12
     height = float(kb.grasps("bottle")[0].frame[2, 3])
     return [
-        SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, label="in front of bottle"),
+        SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
+                label="in front of bottle"),
         SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
                 label="reach bottle"),
         SubGoal(lambda o: spot + [0.0, 0.0, height + 0.08], tolerance=0.02, dwell=0.1, label="carry"),
@@ -109,7 +110,8 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
     home = kb.pose("bottle")[:3, 3].copy()
     height = float(kb.grasps("bottle")[0].frame[2, 3])
     return [
-        SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, label="in front of bottle"),
+        SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
+                label="in front of bottle"),
         SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
                 label="reach bottle"),
         SubGoal(lambda o: o.position_of("bottle") + [0.0, 0.0, 0.15], latch=True, tolerance=0.02,
@@ -203,7 +205,8 @@ def _drawer_goals(kb: KnowledgeBase) -> list[SubGoal]:
         return lambda o: (drawer0 @ np.append(local, 1.0))[:3]
 
     return [
-        SubGoal(at(handle + 0.22 * out), tolerance=0.03, dwell=0.1, label="in front of handle"),
+        SubGoal(at(handle + 0.22 * out), tolerance=0.03, dwell=0.1, skip=_holding("drawer"),
+                label="in front of handle"),
         SubGoal(at(handle + 0.06 * out), tolerance=0.003, done=_holding("drawer"), label="reach handle"),
         SubGoal(at(beyond), tolerance=0.003, done=lambda o: _seen(o, "open", "drawer"), timeout=30.0,
                 label="pull open"),

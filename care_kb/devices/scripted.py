@@ -49,6 +49,9 @@ class SubGoal:
     * ``latch`` — evaluate a callable target once, when the sub-goal starts.
     * ``done`` — optional predicate on the observation that completes the sub-goal instead of
       the position test (e.g. "the bottle is tilted"), the target still giving the direction.
+    * ``skip`` — optional predicate on the observation that makes the sub-goal moot: a person
+      lining the hand up in front of a bottle who finds it already in hand moves on (recorded
+      as ``"skipped"``).
     * ``timeout`` — give up after this many seconds and move on (recorded as ``"timeout"``).
     * ``label`` — a name for reports.
     """
@@ -58,13 +61,14 @@ class SubGoal:
     dwell: float = 0.3
     latch: bool = False
     done: Callable[[Observation], bool] | None = None
+    skip: Callable[[Observation], bool] | None = None
     timeout: float | None = None
     label: str = ""
 
 
 @dataclass
 class SubGoalRecord:
-    """What happened to one sub-goal: ``status`` is ``reached``, ``done`` or ``timeout``."""
+    """What happened to one sub-goal: ``status`` is ``reached``, ``done``, ``skipped`` or ``timeout``."""
 
     index: int
     label: str
@@ -270,6 +274,9 @@ class ScriptedOperator(InputDevice):
             self._started = now
         if goal.timeout is not None and now - self._started > goal.timeout:
             self._advance(now, "timeout")
+            return np.zeros(6)
+        if goal.skip is not None and goal.skip(obs):
+            self._advance(now, "skipped")
             return np.zeros(6)
 
         if wrong_starts and now >= self._wrong_until:

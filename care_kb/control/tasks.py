@@ -21,6 +21,7 @@ from care_kb.kb import CARE, KnowledgeBase
 
 Array = np.ndarray
 Check = Callable[[KnowledgeBase, Any], bool]
+Goal = Callable[[Observation], Array]
 
 
 @dataclass(frozen=True)
@@ -48,10 +49,6 @@ def _filled(name: str) -> Callable[[Observation], bool]:
 
 def _not_holding(o: Observation) -> bool:
     return o.facts.get("holding") is None
-
-
-def _above(name: str, dz: float) -> Callable[[Observation], Array]:
-    return lambda o: o.position_of(name) + np.array([0.0, 0.0, dz])
 
 
 def _grasp_point(kb: KnowledgeBase, name: str) -> Callable[[Observation], Array]:
@@ -114,15 +111,38 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
                 label="in front of bottle"),
         SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
                 label="reach bottle"),
-        SubGoal(lambda o: o.position_of("bottle") + [0.0, 0.0, 0.15], latch=True, tolerance=0.02,
+        # Well clear of the desk (the autonomous lift stops at the place clearance).
+        SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.12], latch=True, tolerance=0.02,
                 dwell=0.1, label="lift"),
-        # Toward a point above the bowl, and on: the pour's angle comes from this command.
-        SubGoal(_above("bowl", 0.25), tolerance=0.001, done=_filled("bowl"), timeout=40.0,
-                label="pour into bowl"),
+        # The bottle's mouth toward the bowl and on past it: the pour's angle comes from the
+        # command's progress toward the bowl (pour.py), so a person keeps pushing that way.
+        SubGoal(_pour_toward(kb, "bottle", "bowl"), latch=True, tolerance=0.001,
+                done=_filled("bowl"), timeout=40.0, label="pour into bowl"),
         SubGoal(lambda o: home + [0.0, 0.0, height + 0.10], tolerance=0.02, dwell=0.1, label="carry back"),
         SubGoal(lambda o: home + [0.0, 0.0, height - 0.02], done=_not_holding, label="put down"),
         SubGoal(lambda o: home + [-0.15, 0.0, height + 0.15], tolerance=0.03, label="retreat"),
     ]
+
+
+def _pour_toward(kb: KnowledgeBase, source: str, goal: str, past: float = 0.20) -> Goal:
+    """Where a person pouring heads: the mouth of the held ``source`` over ``goal`` and on,
+    ``past`` beyond it along the line they see from the mouth to the goal, at the mouth's
+    height (at least 15 cm above the goal). The hand target carries the mouth's offset from
+    the hand as it is when they set off (the sub-goal latches it)."""
+    toolframe = kb.relative_pose(source, CARE.toolframe)
+    assert toolframe is not None
+
+    def target(o: Observation) -> Array:
+        mouth = (np.asarray(o.objects[source]) @ toolframe)[:3, 3]
+        centre = o.position_of(goal)
+        on = centre - mouth
+        on[2] = 0.0
+        n = float(np.linalg.norm(on))
+        aim = centre + (past * on / n if n > 1e-6 else np.zeros(3))
+        aim[2] = max(mouth[2], centre[2] + 0.15)
+        return aim - (mouth - o.ee_position)
+
+    return target
 
 
 def _pour_done(kb: KnowledgeBase, sim: Any) -> bool:
@@ -133,7 +153,6 @@ def _pour_done(kb: KnowledgeBase, sim: Any) -> bool:
 
 
 # ------------------------------------------------------------------------------- wiping
-Goal = Callable[[Observation], Array]
 
 
 def _tool_at(kb: KnowledgeBase, tool: str, where: Goal) -> Goal:

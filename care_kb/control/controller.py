@@ -22,6 +22,7 @@ from care_kb.activity import activity_for
 from care_kb.activity.args import bind_parameters
 from care_kb.activity.context import ActivityContext
 from care_kb.activity.executor import ActivityRunner, StepResult
+from care_kb.control.candidates import CandidateCache
 from care_kb.control.report import CandidateReport, StepReport
 from care_kb.control.safety import SafetyFilter, SafetyLimits, clamp_joint_step, frame_twist
 from care_kb.control.worldview import SimWorldView
@@ -86,6 +87,7 @@ class Controller:
         # may ask for a large turn (the grasp orientation), which the limits spread over steps.
         self.frame_filter = SafetyFilter(replace(self.limits, max_command_norm=1e9))
         self.view = SimWorldView(sim)
+        self.ranking = CandidateCache(engine)
         self.context = ActivityContext(self.view, kb)
         self.q = sim.joint_positions()
         self.ee = self.kin.fk(self.q)
@@ -113,12 +115,13 @@ class Controller:
         if self.command_filter.holding:
             target = self.ee  # deadman or rejected command: hold everything
         elif self.mode == "shared":
-            candidates = self._choose(events)
-            t2 = clock()
-            target = commanded
-            if self.active is not None:
-                result = self.active.runner.step(commanded, self.ee)
-                target = result.frame
+            with self.view.step_cache():  # nothing moves the simulator until the IK below
+                candidates = self._choose(events)
+                t2 = clock()
+                target = commanded
+                if self.active is not None:
+                    result = self.active.runner.step(commanded, self.ee)
+                    target = result.frame
         else:
             target = commanded
         t3 = clock()
@@ -154,9 +157,11 @@ class Controller:
         leaves the hand empty completes, none engages until the hand has moved
         :data:`REENGAGE_DISTANCE` away: the hand that just let go of the bottle, still at its
         grasp, must not take it again. (After a grasp the next activity — pull the drawer,
-        carry the bottle — engages at once.)
+        carry the bottle — engages at once.) The ranking comes from a
+        :class:`~care_kb.control.candidates.CandidateCache`: the engine's, recomputed only when
+        the KB or the reference point changed.
         """
-        candidates = self.engine.candidates(ee=self.ee[:3, 3])
+        candidates = self.ranking.candidates(self.ee[:3, 3])
         if self.active is not None and self.active.runner.phase > 0:
             return candidates
         if self._rest_point is not None:

@@ -3,9 +3,18 @@
 Constraint functions read poses through :class:`care_kb.activity.context.WorldView`; during
 teleoperation the truth is the simulator (the KB is written back at a lower rate), so this
 view asks PyBullet directly — cheap calls, no SPARQL.
+
+One control step asks for the same few poses many times (the held object's frame by three
+constraint functions and the phase test, the hand's frame by each grasp test…), and each
+PyBullet read costs 20–45 µs with its conversions. :meth:`SimWorldView.step_cache` therefore
+remembers every answer for as long as nothing can move the simulator: the controller opens it
+around inference and the constraints, and closes it before the IK moves the arm.
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -15,18 +24,52 @@ Array = np.ndarray
 
 
 class SimWorldView:
-    """A :class:`~care_kb.activity.context.WorldView` on a running :class:`Executor`."""
+    """A :class:`~care_kb.activity.context.WorldView` on a running :class:`Executor`.
+
+    Outside :meth:`step_cache` every call reads the simulator. Inside it, each object pose and
+    robot frame is read once; callers get copies, so changing one never changes the cache.
+    """
 
     def __init__(self, sim: Executor) -> None:
         self.sim = sim
+        self._poses: dict[str, Array] | None = None
+        self._frames: dict[str, Array] | None = None
+
+    @contextmanager
+    def step_cache(self) -> Iterator[None]:
+        """Remember poses and frames until the block ends.
+
+        Invalidation: the cache lives only inside the block, so the caller must not move the
+        simulator (arm targets, physics, bind/release, object poses) inside it.
+        """
+        self._poses, self._frames = {}, {}
+        try:
+            yield
+        finally:
+            self._poses = self._frames = None
 
     def pose(self, name: str) -> Array:
+        cache = self._poses
+        if cache is None:
+            return self._read_pose(name)
+        T = cache.get(name)
+        if T is None:
+            T = cache[name] = self._read_pose(name)
+        return T.copy()
+
+    def _read_pose(self, name: str) -> Array:
         if name in self.sim.objects:
             return self.sim.object_pose(name)
         return self.sim.kb.pose(name)
 
     def frame(self, name: str) -> Array:
-        return self.sim.link_pose(name)
+        cache = self._frames
+        if cache is None:
+            return self.sim.link_pose(name)
+        T = cache.get(name)
+        if T is None:
+            T = cache[name] = self.sim.link_pose(name)
+        return T.copy()
 
     def held(self) -> str | None:
         return self.sim.bound

@@ -158,6 +158,11 @@ class LiveGraph:
             )
         return arms[0] if arms else None
 
+    @property
+    def subscribed(self) -> bool:
+        """Whether the graph follows the KB's change events (then :attr:`events` counts them)."""
+        return self._subscribed
+
     def close(self) -> None:
         """Stop following the KB."""
         if self._subscribed:

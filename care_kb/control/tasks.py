@@ -74,38 +74,66 @@ def _in_front_of(kb: KnowledgeBase, name: str, distance: float = 0.16) -> Callab
     return target
 
 
+def _carried_to(name: str, where: Array) -> Callable[[Observation], Array]:
+    """The hand position that puts the held object's frame at ``where`` (the offset between
+    object and hand is seen, not known)."""
+    return lambda o: where - (o.position_of(name) - np.asarray(o.ee_position, dtype=float))
+
+
 def _point_in(name: str, local: Array) -> Callable[[Observation], Array]:
     return lambda o: (np.asarray(o.objects[name]) @ np.append(local, 1.0))[:3]
 
 
 # ------------------------------------------------------------------------ pick and place
+PICK_PLACE_SHIFT = 0.12
+"""The pick-and-place task puts the bottle this far (m) to the left or right of where it
+stood: on the side farther from the other portable objects."""
+PLACED_WITHIN = 0.03
+"""The bottle counts as put at its spot within this horizontal distance (m)."""
+
+
+def _pick_place_spot(kb: KnowledgeBase, start: Callable[[str], Array]) -> Array:
+    """Where the bottle goes, from the objects' start poses (``start(name)``, 4×4)."""
+    here = start("bottle")[:3, 3]
+    others = [start(o)[:3, 3] for o in kb.instances(CARE.Portable) if o != "bottle"]
+    sides = [here + [0.0, side * PICK_PLACE_SHIFT, 0.0] for side in (1.0, -1.0)]
+
+    def room(p: Array) -> float:
+        return min((float(np.hypot(*(p - q)[:2])) for q in others), default=np.inf)
+
+    return max(sides, key=room)
+
+
 def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
-    spot = kb.pose("bottle")[:3, 3].copy()
-    spot[1] += 0.12
-    height = float(kb.grasps("bottle")[0].frame[2, 3])
+    spot = _pick_place_spot(kb, kb.pose)
     return [
         SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
                 label="in front of bottle"),
         SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
                 label="reach bottle"),
-        SubGoal(lambda o: spot + [0.0, 0.0, height + 0.08], tolerance=0.02, dwell=0.1, label="carry"),
-        SubGoal(lambda o: spot + [0.0, 0.0, height - 0.02], done=_not_holding, label="put down"),
-        SubGoal(lambda o: spot + [-0.15, 0.0, height + 0.15], tolerance=0.03, label="retreat"),
+        SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.10], latch=True, tolerance=0.02, dwell=0.1,
+                label="lift"),
+        # A person watches the bottle, not the palm: it goes over its spot, then down.
+        SubGoal(_carried_to("bottle", spot + [0.0, 0.0, 0.08]), tolerance=0.02, dwell=0.1, label="carry"),
+        SubGoal(_carried_to("bottle", spot - [0.0, 0.0, 0.02]), done=_not_holding, label="put down"),
+        SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]
 
 
 def _pick_place_done(kb: KnowledgeBase, sim: Any) -> bool:
+    """On the desk (KB), upright, the hand free, within 3 cm of its spot (simulator)."""
     free = kb.value("robot_arm", CARE.free) is True
     on_desk = free and (kb.iri("bottle"), CARE.on, kb.iri("desk")) in kb.graph
-    moved = abs(sim.object_pose("bottle")[1, 3] - kb.pose("bottle")[1, 3]) < 1e-3
-    upright = sim.object_pose("bottle")[2, 2] > 0.99
-    return bool(on_desk and moved and upright)
+    pose = sim.object_pose("bottle")
+    spot = _pick_place_spot(kb, lambda name: sim.start_poses[name])
+    at_spot = float(np.hypot(*(pose[:2, 3] - spot[:2]))) < PLACED_WITHIN
+    upright = pose[2, 2] > 0.99
+    return bool(on_desk and at_spot and upright and sim.bound is None)
 
 
 # ------------------------------------------------------------------------------ pouring
 def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
     home = kb.pose("bottle")[:3, 3].copy()
-    height = float(kb.grasps("bottle")[0].frame[2, 3])
     return [
         SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
                 label="in front of bottle"),
@@ -118,9 +146,10 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
         # command's progress toward the bowl (pour.py), so a person keeps pushing that way.
         SubGoal(_pour_toward(kb, "bottle", "bowl"), latch=True, tolerance=0.001,
                 done=_filled("bowl"), timeout=40.0, label="pour into bowl"),
-        SubGoal(lambda o: home + [0.0, 0.0, height + 0.10], tolerance=0.02, dwell=0.1, label="carry back"),
-        SubGoal(lambda o: home + [0.0, 0.0, height - 0.02], done=_not_holding, label="put down"),
-        SubGoal(lambda o: home + [-0.15, 0.0, height + 0.15], tolerance=0.03, label="retreat"),
+        SubGoal(_carried_to("bottle", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
+                label="carry back"),
+        SubGoal(_carried_to("bottle", home - [0.0, 0.0, 0.02]), done=_not_holding, label="put down"),
+        SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]
 
 
@@ -239,7 +268,7 @@ def _drawer_done(kb: KnowledgeBase, sim: Any) -> bool:
 
 
 TASKS: dict[str, Task] = {
-    "pick-place": Task("pick-place", "pouring", "pick the bottle and place it 12 cm to the left",
+    "pick-place": Task("pick-place", "pouring", "pick the bottle and place it 12 cm to one side",
                        _pick_place_goals, _pick_place_done),
     "pour": Task("pour", "pouring", "pick the bottle, pour into the bowl, place the bottle back",
                  _pour_goals, _pour_done),

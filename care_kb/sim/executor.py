@@ -73,6 +73,9 @@ class Executor:
             self.scene: Scene = build_scene(self.client, kb, manipulator, robot,
                                             HOME_Q if q0 is None else q0)
             self.hand = Hand(self.scene)
+            self.start_poses: dict[str, Array] = {name: self.object_pose(name) for name in self.objects}
+            """Where each object was when the simulation started (a task's success test
+            compares with it: "placed 12 cm to the left of where it stood")."""
         except BaseException:
             self.close()
             raise

@@ -78,6 +78,7 @@ class ObjectAccess:
         self.graph = graph
         self._chains: dict[URIRef, tuple[URIRef, ...]] = {}
         self._poses: dict[str, Array] = {}
+        self._instances: dict[URIRef | None, tuple[str, ...]] = {}
 
     def transaction(self, validate: bool = True) -> Any:  # provided by KnowledgeBase
         raise NotImplementedError
@@ -85,6 +86,7 @@ class ObjectAccess:
     def _invalidate_caches(self, change: Change | None) -> None:
         if change is None or any(t[1] in (RDFS.subClassOf, RDF.type) for t in change.added | change.removed):
             self._chains.clear()
+            self._instances.clear()
         self._poses.clear()
 
     # ----------------------------------------------------------------- classes
@@ -124,14 +126,24 @@ class ObjectAccess:
         return iri
 
     def instances(self, cls: URIRef | None = None) -> list[str]:
-        """Names of world instances (of ``cls`` and its subclasses when given), sorted."""
-        names = []
-        for s, o in self.graph.subject_objects(RDF.type):
-            if not (isinstance(s, URIRef) and isinstance(o, URIRef) and s.startswith(WORLD)):
-                continue
-            if cls is None or self.is_subclass(o, cls):
-                names.append(local_name(s))
-        return sorted(set(names))
+        """Names of world instances (of ``cls`` and its subclasses when given), sorted.
+
+        Cached per class until a transaction changes a type or a subclass axiom (the control
+        loop asks every step which objects are containers or articulated); inside a
+        transaction the graph is read as it stands."""
+        in_transaction = bool(getattr(self, "_depth", 0))  # uncommitted changes: read the graph
+        cached = None if in_transaction else self._instances.get(cls)
+        if cached is None:
+            names = []
+            for s, o in self.graph.subject_objects(RDF.type):
+                if not (isinstance(s, URIRef) and isinstance(o, URIRef) and s.startswith(WORLD)):
+                    continue
+                if cls is None or self.is_subclass(o, cls):
+                    names.append(local_name(s))
+            cached = tuple(sorted(set(names)))
+            if not in_transaction:
+                self._instances[cls] = cached
+        return list(cached)
 
     def class_of(self, name: str) -> URIRef:
         """The instance's most specific class."""

@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from care_kb.control.tasks import _pick_place_spot
 from care_kb.errors import UserError
 from care_kb.geometry import invert, make_pose, pour_axis, rot_z, rotate_about_line, symmetric_grasp
 from care_kb.kb import CARE, KnowledgeBase
@@ -93,7 +94,6 @@ POURING: dict[str, Any] = {
     # the bottle's side grasp needs it >= 0.66 m from the base, so a pair straight along the
     # line of sight (about 27 deg from +x) does not fit when far apart.
     "jitter_deg": (-20.0, 40.0),
-    "place_offset_y": 0.12,       # pick-place puts the bottle down 12 cm to the left (tasks.py)
 }
 """Pouring scene (tasks ``pour`` and ``pick-place``): the bottle and the bowl on the desk.
 "Bottle in front" puts the bottle between the user's eye and the bowl, along the line of
@@ -282,8 +282,16 @@ Sampler = Callable[[_World, np.random.Generator, str], Any]
 
 
 # -------------------------------------------------------------------------- pouring
-def pouring_frames(kb: KnowledgeBase, bottle: Array, bowl: Array, base: Array,
-                   place_offset_y: float) -> tuple[list[Array], list[Array]]:
+def pick_place_spot(kb: KnowledgeBase, bottle: Array, bowl: Array) -> Array:
+    """Where pick-place puts the bottle down (``care_kb.control.tasks``' rule: 12 cm to the
+    freer side), as a pose, with the bottle at ``bottle`` and the bowl at ``bowl``."""
+    poses = {"bottle": bottle, "bowl": bowl}
+    spot = _pick_place_spot(kb, lambda name: poses.get(name, kb.pose(name)))
+    return pose_at(float(spot[0]), float(spot[1]), float(bottle[2, 3]))
+
+
+def pouring_frames(kb: KnowledgeBase, bottle: Array, bowl: Array, base: Array
+                   ) -> tuple[list[Array], list[Array]]:
     """Key frames and the hand's path for pour and pick-place with the bottle at ``bottle`` and
     the bowl at ``bowl`` (4×4 world poses): (cold-IK frames, the path through them)."""
     grasp_rel = kb.grasps("bottle")[0].frame
@@ -307,9 +315,7 @@ def pouring_frames(kb: KnowledgeBase, bottle: Array, bowl: Array, base: Array,
     tilts = [rotate_about_line(upright_at_p, P, axis, angle) @ in_bottle
              for angle in (math.pi / 4, math.pi / 2)]
     over = make_pose(lift[:3, :3], 0.5 * (lift[:3, 3] + _lifted(upright_at_p @ in_bottle, 0.1)[:3, 3]))
-    spot = bottle.copy()
-    spot[1, 3] += place_offset_y
-    place = spot @ in_bottle
+    place = pick_place_spot(kb, bottle, bowl) @ in_bottle
     key = [grasp, lift, *tilts, place]
     path = [pre, grasp, lift, over, *tilts, over, lift, grasp, lift, _lifted(place, 0.08), place]
     return key, path
@@ -330,15 +336,14 @@ def _pouring(world: _World, rng: np.random.Generator, variant: str) -> Any:
     poses = {"bottle": _rounded((b_xy[0], b_xy[1], z_bottle, 0.0)),
              "bowl": _rounded((w_xy[0], w_xy[1], z_bowl, 0.0))}
     bottle, bowl = pose_at(*poses["bottle"]), pose_at(*poses["bowl"])
-    spot = bottle.copy()
-    spot[1, 3] += spec["place_offset_y"]
+    spot = pick_place_spot(kb, bottle, bowl)
     fps = [world.footprint("bottle", bottle), world.footprint("bowl", bowl)]
     fp_spot = world.footprint("bottle", spot)
     if not all(world.on_support(fp, "desk") for fp in (*fps, fp_spot)):
         return None
     if not world.clear(fps, ["bottle", "bowl"], "desk") or fp_spot.overlaps(fps[1], CLEARANCE):
         return None
-    key, path = pouring_frames(kb, bottle, bowl, world.base, spec["place_offset_y"])
+    key, path = pouring_frames(kb, bottle, bowl, world.base)
     if not world.reachable(key, [path]):
         return None
     params = {"midpoint_x": float(mid[0]), "midpoint_y": float(mid[1]), "spacing": spacing,

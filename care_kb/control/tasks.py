@@ -207,8 +207,7 @@ def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
     toward_robot = -normal if normal[0] > 0 else normal  # the ROI is on the window's -x face
     left, right = centre - 0.25 * (p2 - p1), centre + 0.25 * (p2 - p1)
     home = kb.pose("wiper")[:3, 3].copy()
-    grasp_z = float(kb.grasps("wiper")[0].frame[2, 3])
-    into = -0.08 * toward_robot  # a person presses into the glass as they sweep
+    into = -0.02 * toward_robot  # a person presses lightly into the glass as they sweep
     blade = _tool_at  # shorthand
     return [
         SubGoal(_point_in("wiper", kb.grasps("wiper")[0].frame[:3, 3] - [0.0, 0.0, 0.08]),
@@ -225,9 +224,10 @@ def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
                 timeout=15.0, label="stroke 2"),
         SubGoal(blade(kb, "wiper", _point_in("window", left + 0.20 * toward_robot)), tolerance=0.02,
                 dwell=0.1, label="leave"),
-        SubGoal(lambda o: home + [0.0, 0.0, grasp_z + 0.10], tolerance=0.02, dwell=0.1, label="carry back"),
-        SubGoal(lambda o: home + [0.0, 0.0, grasp_z - 0.03], done=_not_holding, label="put down"),
-        SubGoal(lambda o: home + [0.0, 0.0, grasp_z + 0.15], tolerance=0.03, label="retreat"),
+        SubGoal(_carried_to("wiper", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
+                label="carry back"),
+        SubGoal(_carried_to("wiper", home - [0.0, 0.0, 0.03]), done=_not_holding, label="put down"),
+        SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.15], latch=True, tolerance=0.03, label="retreat"),
     ]
 
 

@@ -40,6 +40,7 @@ dt)`` is the safe frame.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -178,11 +179,15 @@ class SafetyLimits:
                 raise ValueError(f"SafetyLimits.workspace: min above max in {self.workspace!r}")
 
 
-def _scale_to(v: Array, limit: float) -> tuple[Array, float]:
-    """``v`` scaled down to norm ``limit`` if longer (direction kept), and its original norm."""
-    n = float(np.linalg.norm(v))
+def _scaled(v: list[float], limit: float) -> tuple[list[float], float]:
+    """``v`` (three floats) scaled down to norm ``limit`` if longer (direction kept), and its
+    original norm. Plain floats: on 3-vectors numpy's per-call cost is most of the work, and
+    these are the same IEEE operations (``sqrt(x² + y² + z²)`` is what ``norm`` computes)."""
+    x, y, z = v
+    n = math.sqrt(x * x + y * y + z * z)
     if n > limit:
-        return v * (limit / n), n
+        k = limit / n
+        return [x * k, y * k, z * k], n
     return v, n
 
 
@@ -195,8 +200,8 @@ class SafetyFilter:
 
     def reset(self) -> None:
         """Back to rest: zero output, no command yet (holding)."""
-        self._out = np.zeros(6)
-        self._target = np.zeros(6)
+        self._out = [0.0] * 6
+        self._target = [0.0] * 6
         self._last_command_time: float | None = None
         self._holding = True
         self._deadman = False
@@ -205,7 +210,7 @@ class SafetyFilter:
     @property
     def output(self) -> Array:
         """The last output twist (a copy)."""
-        return self._out.copy()
+        return np.array(self._out)
 
     @property
     def holding(self) -> bool:
@@ -213,33 +218,36 @@ class SafetyFilter:
         command yet."""
         return self._holding
 
-    def _edge(self, key: str, active: bool, event: SafetyEvent, events: list[SafetyEvent]) -> None:
-        """Report ``event`` when condition ``key`` becomes active; forget it when it ends."""
+    def _edge(self, key: str, active: bool, event: Callable[[], SafetyEvent],
+              events: list[SafetyEvent]) -> None:
+        """Report ``event()`` when condition ``key`` becomes active; forget it when it ends
+        (the event is built only when reported)."""
         if active:
             if key not in self._active:
                 self._active.add(key)
-                events.append(event)
+                events.append(event())
         else:
             self._active.discard(key)
 
-    def _check(self, twist: npt.ArrayLike) -> tuple[Array | None, str]:
+    def _check(self, twist: npt.ArrayLike) -> tuple[list[float] | None, str]:
         try:
             u = np.asarray(twist, dtype=float).reshape(-1)
         except (TypeError, ValueError) as exc:
             return None, f"not numeric ({exc})"
         if u.shape != (6,):
             return None, f"expected 6 numbers [vx, vy, vz, wx, wy, wz], got shape {u.shape}"
-        if not np.all(np.isfinite(u)):
-            bad = [i for i in range(6) if not math.isfinite(u[i])]
+        values: list[float] = u.tolist()
+        if not all(map(math.isfinite, values)):
+            bad = [i for i in range(6) if not math.isfinite(values[i])]
             return None, f"non-finite value on axes {bad}"
         lim = self.limits.max_command_norm
-        with np.errstate(over="ignore"):  # 1e300 has an infinite norm: oversized, rejected below
-            nv, nw = float(np.linalg.norm(u[:3])), float(np.linalg.norm(u[3:]))
+        vx, vy, vz, wx, wy, wz = values  # 1e300 squared is inf: oversized, rejected below
+        nv, nw = math.sqrt(vx * vx + vy * vy + vz * vz), math.sqrt(wx * wx + wy * wy + wz * wz)
         if nv > lim:
             return None, f"linear norm {nv:.6g} m/s above the accepted maximum {lim:g}"
         if nw > lim:
             return None, f"angular norm {nw:.6g} rad/s above the accepted maximum {lim:g}"
-        return u, ""
+        return values, ""
 
     def filter(self, twist: npt.ArrayLike | None, dt: float, now: float) -> tuple[Array, list[SafetyEvent]]:
         """The safe twist for a step of ``dt`` seconds at time ``now``, and what happened.
@@ -256,7 +264,7 @@ class SafetyFilter:
             u, reason = self._check(twist)
             if u is None:
                 events.append(RejectedCommand(t=now, reason=reason))
-                self._target = np.zeros(6)
+                self._target = [0.0] * 6
                 self._holding = True
             else:
                 if self._deadman:
@@ -264,52 +272,55 @@ class SafetyFilter:
                     self._deadman = False
                 self._last_command_time = now
                 self._holding = False
-                v, nv = _scale_to(u[:3], lim.max_linear_velocity)
-                w, nw = _scale_to(u[3:], lim.max_angular_velocity)
+                v, nv = _scaled(u[:3], lim.max_linear_velocity)
+                w, nw = _scaled(u[3:], lim.max_angular_velocity)
                 self._edge(
                     "vel_lin", nv > lim.max_linear_velocity,
-                    VelocityLimited(t=now, part="linear", requested=nv, limit=lim.max_linear_velocity),
+                    lambda: VelocityLimited(t=now, part="linear", requested=nv,
+                                            limit=lim.max_linear_velocity),
                     events,
                 )  # fmt: skip
                 self._edge(
                     "vel_ang", nw > lim.max_angular_velocity,
-                    VelocityLimited(t=now, part="angular", requested=nw, limit=lim.max_angular_velocity),
+                    lambda: VelocityLimited(t=now, part="angular", requested=nw,
+                                            limit=lim.max_angular_velocity),
                     events,
                 )  # fmt: skip
-                self._target = np.concatenate([v, w])
+                self._target = v + w
         elif self._last_command_time is not None and not self._holding:
             silent = now - self._last_command_time
             if silent > lim.deadman_timeout:
-                self._target = np.zeros(6)
+                self._target = [0.0] * 6
                 self._holding = True
                 self._deadman = True
                 events.append(DeadmanHold(t=now, silent_for=silent, timeout=lim.deadman_timeout))
 
-        delta = self._target - self._out
-        dv, ndv = _scale_to(delta[:3], lim.max_linear_acceleration * dt)
-        dw, ndw = _scale_to(delta[3:], lim.max_angular_acceleration * dt)
+        o = self._out
+        delta = [a - b for a, b in zip(self._target, o, strict=True)]
+        dv, ndv = _scaled(delta[:3], lim.max_linear_acceleration * dt)
+        dw, ndw = _scaled(delta[3:], lim.max_angular_acceleration * dt)
         for key, part, n, allowed in (
             ("acc_lin", "linear", ndv, lim.max_linear_acceleration * dt),
             ("acc_ang", "angular", ndw, lim.max_angular_acceleration * dt),
         ):
             self._edge(
                 key, n > allowed,
-                AccelerationLimited(t=now, part=part, requested_change=n, allowed_change=allowed),
+                lambda part=part, n=n, allowed=allowed: AccelerationLimited(  # type: ignore[misc]
+                    t=now, part=part, requested_change=n, allowed_change=allowed),
                 events,
             )  # fmt: skip
-        out = self._out + np.concatenate([dv, dw])
         # Rounding can leave a norm a few ulps over a limit; scale back so the guarantee is exact.
-        out[:3], _ = _scale_to(out[:3], lim.max_linear_velocity)
-        out[3:], _ = _scale_to(out[3:], lim.max_angular_velocity)
-        self._out = out
-        return out.copy(), events
+        v, _ = _scaled([o[0] + dv[0], o[1] + dv[1], o[2] + dv[2]], lim.max_linear_velocity)
+        w, _ = _scaled([o[3] + dw[0], o[4] + dw[1], o[5] + dw[2]], lim.max_angular_velocity)
+        self._out = v + w
+        return np.array(self._out), events
 
     def hold(self, now: float, reason: str) -> SafetyEvent:
         """Record that the arm was stopped by the caller (``reason``, e.g. ``"ik_failure"``):
         the output becomes zero at once (the arm did not move, so the next command ramps up
         from rest) and the filter holds until the next valid command. Returns the event."""
-        self._out = np.zeros(6)
-        self._target = np.zeros(6)
+        self._out = [0.0] * 6
+        self._target = [0.0] * 6
         self._holding = True
         return Held(t=now, reason=reason)
 
@@ -320,25 +331,27 @@ class SafetyFilter:
         ``ValueError`` for a frame that is not a finite 4×4 matrix.
         """
         T = np.array(frame, dtype=float)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        if T.shape != (4, 4) or not np.isfinite(T).all():
             raise ValueError(f"frame: expected a finite 4x4 homogeneous matrix, got shape {T.shape}")
         events: list[SafetyEvent] = []
         if self.limits.workspace is None:
             return T, events
-        lo, hi = (np.asarray(b, dtype=float) for b in self.limits.workspace)
-        p = T[:3, 3].copy()
-        q = np.clip(p, lo, hi)
-        outside = bool(np.any(q != p))
+        p = T[:3, 3].tolist()
+        q = [_clip(x, float(a), float(b)) for x, a, b in zip(p, *self.limits.workspace, strict=True)]
+        outside = q != p
         self._edge(
             "workspace", outside,
-            WorkspaceClamped(
-                t=now, requested=(float(p[0]), float(p[1]), float(p[2])),
-                clamped=(float(q[0]), float(q[1]), float(q[2])),
-            ),
+            lambda: WorkspaceClamped(t=now, requested=(p[0], p[1], p[2]), clamped=(q[0], q[1], q[2])),
             events,
         )  # fmt: skip
         T[:3, 3] = q
         return T, events
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip`` of one float between array bounds (ties and signed zeros as numpy has them)."""
+    t = x if x > lo else lo
+    return t if t < hi else hi
 
 
 def frame_twist(T_from: npt.ArrayLike, T_to: npt.ArrayLike, dt: float) -> Array:
@@ -356,7 +369,7 @@ def frame_twist(T_from: npt.ArrayLike, T_to: npt.ArrayLike, dt: float) -> Array:
         raise ValueError(f"frame_twist: expected two 4x4 poses, got shapes {A.shape} and {B.shape}")
     out = np.empty(6)
     out[:3] = (B[:3, 3] - A[:3, 3]) / dt
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+    if not (np.isfinite(A).all() and np.isfinite(B).all()):
         out[3:] = math.nan
         return out
     R = B[:3, :3] @ A[:3, :3].T
@@ -370,21 +383,25 @@ def clamp_joint_step(q_now: npt.ArrayLike, q_target: npt.ArrayLike, max_step: fl
     The whole step is scaled by one factor, so the joint-space direction is kept.
     ``max_step`` is a scalar or one value per joint (each ``> 0``). A non-finite target
     returns ``q_now`` (hold). ``ValueError`` on mismatched shapes or a bad ``max_step``.
+    (Plain floats for the seven joints: the same operations, a tenth of numpy's call cost.)
     """
     q0 = np.asarray(q_now, dtype=float).reshape(-1)
     q1 = np.asarray(q_target, dtype=float).reshape(-1)
     if q0.shape != q1.shape:
         raise ValueError(f"q_target: expected shape {q0.shape} like q_now, got {q1.shape}")
-    m = np.broadcast_to(np.asarray(max_step, dtype=float), q0.shape)
-    if not np.all(np.isfinite(m) & (m > 0.0)):
+    if np.ndim(max_step) == 0:
+        m = [float(max_step)] * q0.size  # type: ignore[arg-type]
+    else:
+        m = np.broadcast_to(np.asarray(max_step, dtype=float), q0.shape).tolist()
+    if not all(math.isfinite(x) and x > 0.0 for x in m):
         raise ValueError(f"max_step: expected finite values > 0, got {max_step!r}")
-    if not np.all(np.isfinite(q0)):
+    a, b = q0.tolist(), q1.tolist()
+    if not all(map(math.isfinite, a)):
         raise ValueError("q_now: expected finite joint values")
-    if not np.all(np.isfinite(q1)):
+    if not all(map(math.isfinite, b)):
         return q0.copy()
-    step = q1 - q0
-    ratio = float(np.max(np.abs(step) / m)) if step.size else 0.0
+    step = [y - x for x, y in zip(a, b, strict=True)]
+    ratio = max((abs(d) / k for d, k in zip(step, m, strict=True)), default=0.0)
     if ratio <= 1.0:
         return q1.copy()
-    out: Array = q0 + step / ratio
-    return out
+    return np.array([x + d / ratio for x, d in zip(a, step, strict=True)])

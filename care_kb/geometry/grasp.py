@@ -9,11 +9,12 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from ._util import EPS, Array, point, pose, reject, unit, vec3
+from ._util import EPS, Array, cross3, dot3, norm3, point, pose, reject, reject3, sub3, unit, unit3, vec3
 from .se3 import invert, make_pose, rotate_about_line, rotation_angle
 
 __all__ = [
     "GRASP_ROTATION_WEIGHT",
+    "SymmetricGrasp",
     "closest_grasp",
     "finger_distances",
     "fixture_step",
@@ -48,9 +49,10 @@ def closest_grasp(
     if len(grasps) == 0:
         raise ValueError("closest_grasp: the graspset is empty")
     best_i, best_cost, best_T = -1, math.inf, np.eye(4)
+    e = E[:3, 3].tolist()
     for i, g in enumerate(grasps):
         G = F @ pose(g, f"grasps[{i}]")
-        travel = float(np.linalg.norm(G[:3, 3] - E[:3, 3]))
+        travel = norm3(sub3(G[:3, 3].tolist(), e))
         cost = travel + rotation_weight * rotation_angle(G, E)
         if cost < best_cost:
             best_i, best_cost, best_T = i, cost, G
@@ -64,9 +66,34 @@ def orient_like(ee_pose: npt.ArrayLike, frame: npt.ArrayLike) -> Array:
     return make_pose(pose(frame, "frame")[:3, :3], E[:3, 3])
 
 
-def _azimuth(a_unit: Array, ref: Array, v: Array) -> float:
+def _azimuth(a_unit: Sequence[float], ref: Sequence[float], v: Sequence[float]) -> float:
     """Signed angle about ``a_unit`` from ``ref`` to ``v`` (both ⟂ ``a_unit``), via atan2."""
-    return math.atan2(float(a_unit @ np.cross(ref, v)), float(ref @ v))
+    return math.atan2(dot3(a_unit, cross3(ref, v)), dot3(ref, v))
+
+
+class SymmetricGrasp:
+    """`symmetric_grasp` for one object pose and grasp, with what does not depend on the hand
+    computed once: callers that ask again for the same object pose (every control step, for
+    an object at rest) keep one and call :meth:`toward`. Same results as the function."""
+
+    def __init__(self, object_pose: npt.ArrayLike, grasp_rel: npt.ArrayLike,
+                 axis_local: npt.ArrayLike = (0.0, 0.0, 1.0)) -> None:
+        F = pose(object_pose, "object_pose")
+        self.grasp = F @ pose(grasp_rel, "grasp_rel")
+        self.origin = F[:3, 3].copy()
+        self._o = self.origin.tolist()
+        self._a = unit3((F[:3, :3] @ vec3(axis_local, "axis_local")).tolist(), "axis_local")
+        self.axis = np.array(self._a)
+        self._g_perp = reject3(sub3(self.grasp[:3, 3].tolist(), self._o), self._a)
+        self._g_on_axis = norm3(self._g_perp) < EPS
+
+    def toward(self, ee_pose: npt.ArrayLike) -> Array:
+        """The grasp turned about the axis towards the hand at ``ee_pose`` (pose or position)."""
+        e_perp = reject3(sub3(point(ee_pose, "ee_pose").tolist(), self._o), self._a)
+        if self._g_on_axis or norm3(e_perp) < EPS:
+            return self.grasp.copy()
+        return rotate_about_line(self.grasp, self.origin, self.axis,
+                                 _azimuth(self._a, self._g_perp, e_perp))
 
 
 def symmetric_grasp(
@@ -86,15 +113,7 @@ def symmetric_grasp(
     ``ee_pose`` may be a pose or a position. If the hand or the grasp is on the axis the
     azimuth is undefined and the predefined grasp is returned unchanged.
     """
-    F = pose(object_pose, "object_pose")
-    G = F @ pose(grasp_rel, "grasp_rel")
-    o = F[:3, 3]
-    a = unit(F[:3, :3] @ vec3(axis_local, "axis_local"), "axis_local")
-    g_perp = reject(G[:3, 3] - o, a)
-    e_perp = reject(point(ee_pose, "ee_pose") - o, a)
-    if float(np.linalg.norm(g_perp)) < EPS or float(np.linalg.norm(e_perp)) < EPS:
-        return G
-    return rotate_about_line(G, o, a, _azimuth(a, g_perp, e_perp))
+    return SymmetricGrasp(object_pose, grasp_rel, axis_local).toward(ee_pose)
 
 
 def interpolated_grasp_point(
@@ -157,27 +176,27 @@ def fixture_step(
     the hand past the target), would count as "away" and pass through the object unprojected.
     ``current`` and ``target`` may be poses or positions; the new position is returned.
     """
-    p = point(current, "current")
-    delta = point(target, "target") - p
-    d = vec3(commanded_displacement, "commanded_displacement")
-    dist = float(np.linalg.norm(delta))
+    p = point(current, "current").tolist()
+    delta = sub3(point(target, "target").tolist(), p)
+    d = vec3(commanded_displacement, "commanded_displacement").tolist()
+    dist = norm3(delta)
     if dist < ARRIVED:
-        if approach is not None and float(d @ vec3(approach, "approach")) >= 0.0:
+        if approach is not None and dot3(d, vec3(approach, "approach").tolist()) >= 0.0:
             return point(target, "target")
-        return np.asarray(p + d, dtype=float)
-    u = delta / dist
-    s = float(d @ u)
+        return np.array([p[0] + d[0], p[1] + d[1], p[2] + d[2]])
+    u = [delta[0] / dist, delta[1] / dist, delta[2] / dist]
+    s = dot3(d, u)
     if approach is not None:
-        a = vec3(approach, "approach")
-        norm_a = float(np.linalg.norm(a))
-        along = float(d @ a) / norm_a if norm_a > 0.0 else 0.0
+        a = vec3(approach, "approach").tolist()
+        norm_a = norm3(a)
+        along = dot3(d, a) / norm_a if norm_a > 0.0 else 0.0
         if along > 0.0:
             s = max(s, along)
     if s < 0.0:
-        return np.asarray(p + d, dtype=float)
+        return np.array([p[0] + d[0], p[1] + d[1], p[2] + d[2]])
     if s >= dist:
         return point(target, "target")
-    return np.asarray(p + s * u, dtype=float)
+    return np.array([p[0] + s * u[0], p[1] + s * u[1], p[2] + s * u[2]])
 
 
 def finger_distances(
@@ -193,11 +212,11 @@ def finger_distances(
     Euclidean distance ``‖p(t') − f‖`` (34). Returned in the order of ``finger_frames_now``
     (e.g. thumb, forefinger). ``object_point`` may be a pose or a position.
     """
-    f = point(object_point, "object_point")
+    f = point(object_point, "object_point").tolist()
     E_inv = invert(ee_pose_now)
     E_dot = pose(ee_pose_candidate, "ee_pose_candidate")
     out = np.empty(len(finger_frames_now))
     for i, t in enumerate(finger_frames_now):
         t_new = E_dot @ (E_inv @ pose(t, f"finger_frames_now[{i}]"))
-        out[i] = float(np.linalg.norm(t_new[:3, 3] - f))
+        out[i] = norm3(sub3(t_new[:3, 3].tolist(), f))
     return out

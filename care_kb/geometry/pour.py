@@ -8,7 +8,21 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from ._util import EPS, Array, perpendicular, point, pose, reject, unit, vec3
+from ._util import (
+    EPS,
+    Array,
+    cross3,
+    norm3,
+    perpendicular,
+    point,
+    pose,
+    reject,
+    reject3,
+    sub3,
+    unit,
+    unit3,
+    vec3,
+)
 from .se3 import invert, make_pose, rodrigues, rotate_about_line
 
 __all__ = [
@@ -21,6 +35,7 @@ __all__ = [
 ]
 
 WORLD_UP: Array = np.array([0.0, 0.0, 1.0])
+_UP = (0.0, 0.0, 1.0)
 
 
 def pour_axis(
@@ -41,28 +56,28 @@ def pour_axis(
     or ∥ ``l1``, a deterministic perpendicular of ``l1`` (world x made ⟂ ``l1``, else world
     y). A zero ``l1`` (cup frame = cup toolframe) is taken as world up.
     """
-    tc = point(t_c, "t_c")
-    l1 = tc - point(f_c, "f_c")
-    if float(np.linalg.norm(l1)) < EPS:
-        l1 = WORLD_UP.copy()
-    l2 = tc - point(f_b, "f_b")
-    r = np.cross(l1, l2)
-    nr = float(np.linalg.norm(r))
-    if nr > 1e-9 * float(np.linalg.norm(l1)) * float(np.linalg.norm(l2)) and nr >= EPS:
-        return np.asarray(r / nr, dtype=float)
-    l1u = unit(l1)
+    tc = point(t_c, "t_c").tolist()
+    l1 = sub3(tc, point(f_c, "f_c").tolist())
+    if norm3(l1) < EPS:
+        l1 = [0.0, 0.0, 1.0]
+    l2 = sub3(tc, point(f_b, "f_b").tolist())
+    r = cross3(l1, l2)
+    nr = norm3(r)
+    if nr > 1e-9 * norm3(l1) * norm3(l2) and nr >= EPS:
+        return np.array([r[0] / nr, r[1] / nr, r[2] / nr])
+    l1u = unit3(l1)
     if fallback is not None:
-        fb = reject(vec3(fallback, "fallback"), l1u)
-        nf = float(np.linalg.norm(fb))
+        fb = reject3(vec3(fallback, "fallback").tolist(), l1u)
+        nf = norm3(fb)
         if nf >= 1e-6:
-            return np.asarray(fb / nf, dtype=float)
-    return perpendicular(l1u)
+            return np.array([fb[0] / nf, fb[1] / nf, fb[2] / nf])
+    return perpendicular(np.array(l1u))
 
 
 def _tilt_fallback(bottle_pose: Array) -> Array | None:
     """The axis the bottle is currently tilted about (``up × z_b``), or None when upright."""
-    k = np.cross(WORLD_UP, bottle_pose[:3, 2])
-    return k if float(np.linalg.norm(k)) >= 1e-6 else None
+    k = cross3(_UP, bottle_pose[:3, 2].tolist())
+    return np.array(k) if norm3(k) >= 1e-6 else None
 
 
 def pour_phase1(

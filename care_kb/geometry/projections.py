@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ._util import EPS, Array, perpendicular, point, reject, unit, vec3
+from ._util import EPS, Array, cross3, dot3, norm3, perpendicular, point, reject, sub3, unit, vec3
 
 __all__ = [
     "door_circle",
@@ -31,12 +31,13 @@ def project_point_on_line(
 def project_point_on_segment(x: npt.ArrayLike, a: npt.ArrayLike, b: npt.ArrayLike) -> Array:
     """The point of segment ``[a, b]`` closest to ``x`` (``a`` if the segment is a point)."""
     pa = vec3(a, "a")
-    ab = vec3(b, "b") - pa
-    L2 = float(ab @ ab)
+    p = pa.tolist()
+    ab = sub3(vec3(b, "b").tolist(), p)
+    L2 = dot3(ab, ab)
     if L2 < EPS * EPS:
         return pa.copy()
-    s = float(np.clip((point(x, "x") - pa) @ ab / L2, 0.0, 1.0))
-    return np.asarray(pa + s * ab, dtype=float)
+    s = min(max(dot3(sub3(point(x, "x").tolist(), p), ab) / L2, 0.0), 1.0)  # np.clip of a float
+    return np.array([p[0] + s * ab[0], p[1] + s * ab[1], p[2] + s * ab[2]])
 
 
 def plane_from_points(
@@ -49,21 +50,22 @@ def plane_from_points(
     are (nearly) collinear.
     """
     a = vec3(p1, "p1")
-    u = vec3(p2, "p2") - a
-    v = vec3(p3, "p3") - a
-    n = np.cross(u, v)
-    nu, nv, nn = (float(np.linalg.norm(w)) for w in (u, v, n))
+    origin = a.tolist()
+    u = sub3(vec3(p2, "p2").tolist(), origin)
+    v = sub3(vec3(p3, "p3").tolist(), origin)
+    n = cross3(u, v)
+    nu, nv, nn = norm3(u), norm3(v), norm3(n)
     if nu < EPS or nv < EPS or nn <= 1e-9 * nu * nv:
-        raise ValueError(f"plane_from_points: collinear points {a.tolist()}, p2, p3")
-    return a.copy(), n / nn
+        raise ValueError(f"plane_from_points: collinear points {origin}, p2, p3")
+    return a.copy(), np.array([n[0] / nn, n[1] / nn, n[2] / nn])
 
 
 def signed_distance_to_plane(
     x: npt.ArrayLike, plane_point: npt.ArrayLike, normal: npt.ArrayLike
 ) -> float:
     """``(x − p1)·n̂``: positive on the side the normal points to (metres)."""
-    n = unit(normal, "normal")
-    return float((point(x, "x") - vec3(plane_point, "plane_point")) @ n)
+    n = unit(normal, "normal").tolist()
+    return dot3(sub3(point(x, "x").tolist(), vec3(plane_point, "plane_point").tolist()), n)
 
 
 def project_point_on_plane(

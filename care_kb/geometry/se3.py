@@ -11,7 +11,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from ._util import EPS, Array, pose, unit, vec3
+from ._util import EPS, Array, norm3, pose, unit3, vec3
 
 __all__ = [
     "apply_twist",
@@ -39,12 +39,16 @@ __all__ = [
 ]
 
 
+_EYE4 = np.eye(4)
+_EYE4.flags.writeable = False
+
+
 def make_pose(R: npt.ArrayLike, p: npt.ArrayLike) -> Array:
     """The 4×4 pose with rotation ``R`` (3×3) and position ``p`` (3-vector)."""
     Rm = np.asarray(R, dtype=float)
     if Rm.shape != (3, 3):
         raise ValueError(f"R: expected a 3x3 rotation, got shape {Rm.shape}")
-    T = np.eye(4)
+    T = _EYE4.copy()
     T[:3, :3] = Rm
     T[:3, 3] = vec3(p, "p")
     return T
@@ -165,7 +169,10 @@ def invert(T: npt.ArrayLike) -> Array:
     """``T⁻¹`` of a rigid transform: ``[Rᵀ, −Rᵀp]`` (exact, no general matrix inverse)."""
     Tm = pose(T, "T")
     Rt = Tm[:3, :3].T
-    return make_pose(Rt, -Rt @ Tm[:3, 3])
+    out = _EYE4.copy()
+    out[:3, :3] = Rt
+    out[:3, 3] = -Rt @ Tm[:3, 3]
+    return out
 
 
 def is_rigid(T: npt.ArrayLike, tol: float = 1e-9) -> bool:
@@ -186,8 +193,16 @@ def orthonormalize(R: npt.ArrayLike) -> Array:
     """The rotation nearest to ``R`` (Frobenius norm, via SVD); use against drift."""
     m = np.asarray(R, dtype=float)
     U, _, Vt = np.linalg.svd(m)
-    D = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(U @ Vt)) or 1.0)])
+    # det(U·Vt) is ±1 up to rounding: its sign by the rule of Sarrus, not a LAPACK call
+    (a, b, c), (d, e, f), (g, h, i) = (U @ Vt).tolist()
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    D = _EYE3 if det > 0.0 else _FLIP_Z
     return np.asarray(U @ D @ Vt, dtype=float)
+
+
+_EYE3 = np.eye(3)
+_FLIP_Z = np.diag([1.0, 1.0, -1.0])
+_EYE3.flags.writeable = _FLIP_Z.flags.writeable = False
 
 
 def rodrigues(axis: npt.ArrayLike, theta: float) -> Array:
@@ -196,7 +211,7 @@ def rodrigues(axis: npt.ArrayLike, theta: float) -> Array:
     The axis is normalised first, and entry (2,3) is ``y·z·(1−cθ) − x·sθ`` (the thesis
     prints ``− z·sθ``, which is not a rotation). `axis_angle_pose` is the 4×4 form ``m``.
     """
-    x, y, z = unit(axis, "axis")
+    x, y, z = unit3(vec3(axis, "axis").tolist(), "axis")
     c, s = math.cos(theta), math.sin(theta)
     C = 1.0 - c
     return np.array(
@@ -224,7 +239,7 @@ def rotate_about_line(
     Tm = pose(T, "T")
     p = vec3(point, "point")
     R = rodrigues(axis, theta)
-    out = np.eye(4)
+    out = _EYE4.copy()
     out[:3, :3] = R @ Tm[:3, :3]
     out[:3, 3] = R @ (Tm[:3, 3] - p) + p
     return out
@@ -245,11 +260,9 @@ def rotation_angle(R_a: npt.ArrayLike, R_b: npt.ArrayLike) -> float:
     B = np.asarray(R_b, dtype=float)
     A = A[:3, :3] if A.shape == (4, 4) else A
     B = B[:3, :3] if B.shape == (4, 4) else B
-    D = A.T @ B
-    sin_part = 0.5 * math.sqrt(
-        (D[2, 1] - D[1, 2]) ** 2 + (D[0, 2] - D[2, 0]) ** 2 + (D[1, 0] - D[0, 1]) ** 2
-    )
-    cos_part = 0.5 * (D[0, 0] + D[1, 1] + D[2, 2] - 1.0)
+    (d00, d01, d02), (d10, d11, d12), (d20, d21, d22) = (A.T @ B).tolist()
+    sin_part = 0.5 * math.sqrt((d21 - d12) ** 2 + (d02 - d20) ** 2 + (d10 - d01) ** 2)
+    cos_part = 0.5 * (d00 + d11 + d22 - 1.0)
     return math.atan2(sin_part, cos_part)
 
 
@@ -268,7 +281,7 @@ def apply_twist(T: npt.ArrayLike, twist: npt.ArrayLike, dt: float) -> Array:
     out = Tm.copy()
     out[:3, 3] = Tm[:3, 3] + u[:3] * dt
     w = u[3:]
-    speed = float(np.linalg.norm(w))
+    speed = norm3(w.tolist())
     if speed >= EPS and dt != 0.0:
         out[:3, :3] = rodrigues(w, speed * dt) @ Tm[:3, :3]
     return out
@@ -281,18 +294,21 @@ def rotation_vector(R: npt.ArrayLike) -> Array:
     to agree with what is left of the antisymmetric part.
     """
     M = np.asarray(R, dtype=float)[:3, :3]
-    c = max(-1.0, min(1.0, 0.5 * (float(np.trace(M)) - 1.0)))
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = M.tolist()
+    c = max(-1.0, min(1.0, 0.5 * ((m00 + m11 + m22) - 1.0)))
     angle = math.acos(c)
     if angle < 1e-12:
         return np.zeros(3)
-    axis = np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
-    s = float(np.linalg.norm(axis))
-    if angle > math.pi - 1e-6 or s < 1e-9:
-        S = 0.5 * (M + np.eye(3))
-        k = int(np.argmax(np.diag(S)))
-        a = S[:, k] / math.sqrt(max(float(S[k, k]), 1e-300))
-        a = a / np.linalg.norm(a)
-        if s > 1e-12 and float(np.dot(a, axis)) < 0.0:
-            a = -a
-        return np.asarray(a * angle, dtype=float)
-    return np.asarray(axis / s * angle, dtype=float)
+    ax, ay, az = m21 - m12, m02 - m20, m10 - m01
+    s = math.sqrt(ax * ax + ay * ay + az * az)
+    if angle <= math.pi - 1e-6 and s >= 1e-9:
+        return np.array([ax / s * angle, ay / s * angle, az / s * angle])
+    axis = np.array([ax, ay, az])  # near a half turn: the axis from the symmetric part
+    S = 0.5 * (M + np.eye(3))
+    k = int(np.argmax(np.diag(S)))
+    a = S[:, k] / math.sqrt(max(float(S[k, k]), 1e-300))
+    a = a / np.linalg.norm(a)
+    if s > 1e-12 and float(np.dot(a, axis)) < 0.0:
+        a = -a
+    return np.asarray(a * angle, dtype=float)
+

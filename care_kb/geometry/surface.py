@@ -7,11 +7,12 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ._util import Array, point, pose
+from ._util import Array, dot3, point, pose, sub3
 from .projections import plane_from_points
 from .se3 import make_pose
 
 __all__ = [
+    "RoiGeometry",
     "correct_roi",
     "roi_contains",
     "roi_coordinates",
@@ -36,20 +37,57 @@ def roi_frame(roi_points: npt.ArrayLike) -> tuple[Array, Array, Array, Array]:
     return p1, pts[1] - p1, pts[2] - p1, n
 
 
+class RoiGeometry:
+    """One ROI's frame and Gram matrix, computed once: the functions below build one per call;
+    a caller that asks about the same ROI every control step (a table at rest) keeps one.
+
+    Plain floats throughout (see :mod:`._util`). The 2×2 solve is Gaussian elimination with
+    partial pivoting exactly as LAPACK's ``dgesv`` performs it (the multiplier through the
+    pivot's reciprocal, back substitution by division), so the coordinates are those of
+    ``np.linalg.solve`` to the last bit.
+    """
+
+    def __init__(self, roi_points: npt.ArrayLike) -> None:
+        self.p1, u, v, self.normal = roi_frame(roi_points)
+        self._p1, self._u, self._v = self.p1.tolist(), u.tolist(), v.tolist()
+        uu, uv, vv = dot3(self._u, self._u), dot3(self._u, self._v), dot3(self._v, self._v)
+        self._swap = abs(uv) > abs(uu)  # the pivot: the larger entry of the first column
+        self._a00, self._a01, self._a10, self._a11 = (uv, vv, uu, uv) if self._swap else (uu, uv, uv, vv)
+        self._l = self._a10 * (1.0 / self._a00)
+        self._u11 = self._a11 - self._l * self._a01
+
+    def coordinates(self, x: npt.ArrayLike) -> tuple[float, float]:
+        """`roi_coordinates` of ``x`` (a point or a pose)."""
+        q = sub3(point(x, "x").tolist(), self._p1)
+        b0, b1 = dot3(q, self._u), dot3(q, self._v)
+        if self._swap:
+            b0, b1 = b1, b0
+        y1 = b1 - self._l * b0
+        x1 = y1 / self._u11
+        x0 = (b0 - self._a01 * x1) / self._a00
+        return x0, x1
+
+    def point(self, a: float, b: float) -> Array:
+        """`roi_point`: ``p1 + a·u + b·v``."""
+        p, u, v = self._p1, self._u, self._v
+        return np.array([p[0] + a * u[0] + b * v[0], p[1] + a * u[1] + b * v[1],
+                         p[2] + a * u[2] + b * v[2]])
+
+    def distance_point(self, query_point: npt.ArrayLike) -> Array:
+        """`roi_distance_point` of ``query_point``."""
+        a, b = self.coordinates(query_point)
+        return self.point(min(max(a, 0.0), 1.0), min(max(b, 0.0), 1.0))  # np.clip of floats
+
+
 def roi_coordinates(roi_points: npt.ArrayLike, x: npt.ArrayLike) -> tuple[float, float]:
     """The plane's 2-D coordinates ``(a, b)`` of ``x`` projected on the ROI plane, so that the
     projection is ``p1 + a·u + b·v`` (``u, v`` need not be orthogonal). ``x`` may be a pose."""
-    p1, u, v, _ = roi_frame(roi_points)
-    q = point(x, "x") - p1
-    gram = np.array([[u @ u, u @ v], [u @ v, v @ v]])
-    a, b = np.linalg.solve(gram, np.array([q @ u, q @ v]))
-    return float(a), float(b)
+    return RoiGeometry(roi_points).coordinates(x)
 
 
 def roi_point(roi_points: npt.ArrayLike, a: float, b: float) -> Array:
     """The plane point ``p1 + a·u + b·v``."""
-    p1, u, v, _ = roi_frame(roi_points)
-    return np.asarray(p1 + a * u + b * v, dtype=float)
+    return RoiGeometry(roi_points).point(a, b)
 
 
 def roi_contains(roi_points: npt.ArrayLike, x: npt.ArrayLike, tol: float = 1e-9) -> bool:
@@ -62,12 +100,11 @@ def roi_distance_point(roi_points: npt.ArrayLike, query_point: npt.ArrayLike) ->
     """``get_distance_point`` of a surface (thesis Fig. 14): ``query_point`` projected on the
     ROI plane and clamped into the ROI — the ROI point closest to the query's projection
     along the ROI's own axes (for a rectangle, the closest ROI point to the query)."""
-    a, b = roi_coordinates(roi_points, query_point)
-    return roi_point(roi_points, float(np.clip(a, 0.0, 1.0)), float(np.clip(b, 0.0, 1.0)))
+    return RoiGeometry(roi_points).distance_point(query_point)
 
 
 def correct_roi(
-    tool_pose_now: npt.ArrayLike, tool_pose_cmd: npt.ArrayLike, roi_points: npt.ArrayLike
+    tool_pose_now: npt.ArrayLike, tool_pose_cmd: npt.ArrayLike, roi_points: npt.ArrayLike | RoiGeometry
 ) -> Array:
     """The wiping constraint's ``correct_roi`` (thesis 4.5.3, Fig. 27): the commanded
     toolframe kept on the surface and inside its ROI.
@@ -86,8 +123,9 @@ def correct_roi(
     """
     now = pose(tool_pose_now, "tool_pose_now")
     cmd = pose(tool_pose_cmd, "tool_pose_cmd")
-    a_now, b_now = roi_coordinates(roi_points, now)
-    a_cmd, b_cmd = roi_coordinates(roi_points, cmd)
+    roi = roi_points if isinstance(roi_points, RoiGeometry) else RoiGeometry(roi_points)
+    a_now, b_now = roi.coordinates(now)
+    a_cmd, b_cmd = roi.coordinates(cmd)
     a = min(max(a_cmd, min(0.0, a_now)), max(1.0, a_now))
     b = min(max(b_cmd, min(0.0, b_now)), max(1.0, b_now))
-    return make_pose(cmd[:3, :3], roi_point(roi_points, a, b))
+    return make_pose(cmd[:3, :3], roi.point(a, b))

@@ -36,6 +36,7 @@ from care_kb.geometry import (
     upright,
     with_yaw,
 )
+from care_kb.geometry.grasp import APPROACH_CAPTURE
 
 # GEOMETRY_EXAMPLES=3000 for a deeper local run; 200 keeps the suite fast.
 EXAMPLES = int(os.environ.get("GEOMETRY_EXAMPLES", "200"))
@@ -207,7 +208,7 @@ def test_fixture_step_with_approach_never_passes_target(current, target, d, appr
     assume(dist > 1e-6 and np.linalg.norm(approach) > 1e-6)
     u = (target - current) / dist
     out = fixture_step(current, target, d, approach=approach)
-    if d @ u >= 0 or d @ approach > 0:
+    if d @ u >= 0 or (d @ approach > 0 and dist < APPROACH_CAPTURE):
         assert on_segment(out, current, target)
     else:
         np.testing.assert_allclose(out, current + d)

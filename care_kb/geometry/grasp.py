@@ -148,6 +148,10 @@ def interpolated_grasp_point(
     return np.asarray(o + h * a + d_gf * direction, dtype=float)
 
 
+APPROACH_CAPTURE = 0.03
+"""Within this distance (m) of its target, a fixture with an approach direction takes a push
+along that direction as toward the target (see :func:`fixture_step`). Not farther: a hand
+heading down to a bottle behind a bowl would be drawn into the bowl's top grasp."""
 ARRIVED = 1e-4
 """Within this distance (m) of its target a fixture has arrived: the line's direction is
 undefined there, so the approach direction decides what is a command away."""
@@ -169,11 +173,12 @@ def fixture_step(
     direction (the way the hand came in, e.g. a grasp's z axis) a command along it holds the
     hand at the target and one against it leaves; without one, every command leaves.
 
-    With an ``approach`` direction ``â``, a command that pushes on along it (``d·â > 0``) also
-    counts as toward the target and advances ``min(max(d·û, d·â), ‖target − p‖)`` along the
-    line. Without this, a hand a few millimetres beside the grasp, pushed on into the object
-    (a noisy ``d`` nearly perpendicular to ``û``, or ``û`` pointing back once a residual put
-    the hand past the target), would count as "away" and pass through the object unprojected.
+    With an ``approach`` direction ``â`` and the hand within :data:`APPROACH_CAPTURE` of the
+    target, a command that pushes on along it (``d·â > 0``) also counts as toward the target
+    and advances ``min(max(d·û, d·â), ‖target − p‖)`` along the line. Without this, a hand a
+    few millimetres beside the grasp, pushed on into the object (a noisy ``d`` nearly
+    perpendicular to ``û``, or ``û`` pointing back once a residual put the hand past the
+    target), would count as "away" and pass through the object unprojected.
     ``current`` and ``target`` may be poses or positions; the new position is returned.
     """
     p = point(current, "current").tolist()
@@ -186,7 +191,7 @@ def fixture_step(
         return np.array([p[0] + d[0], p[1] + d[1], p[2] + d[2]])
     u = [delta[0] / dist, delta[1] / dist, delta[2] / dist]
     s = dot3(d, u)
-    if approach is not None:
+    if approach is not None and dist < APPROACH_CAPTURE:
         a = vec3(approach, "approach").tolist()
         norm_a = norm3(a)
         along = dot3(d, a) / norm_a if norm_a > 0.0 else 0.0

@@ -12,14 +12,16 @@ from types import TracebackType
 from typing import Any
 
 import numpy as np
+from rdflib import URIRef
 
 from care_kb.control.controller import Controller
 from care_kb.control.report import StepReport
 from care_kb.control.safety import SafetyLimits
 from care_kb.errors import UserError
 from care_kb.inference import GeometricRegistry, IntentionEngine
-from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb import CARE, WORLD, KnowledgeBase
 from care_kb.kb.loading import scene_names
+from care_kb.kb.namespaces import local_name
 from care_kb.robot import Kinematics, ik_reachability, load_robot
 from care_kb.sim.executor import Executor
 
@@ -36,6 +38,25 @@ def start_configuration(kinematics: Kinematics, seed_q: np.ndarray) -> np.ndarra
                        [-1.0, 0.0, 0.0, START_OFFSET[2]], [0.0, 0.0, 0.0, 1.0]])
     result = kinematics.ik(base @ target, seed=seed_q, restarts=True)
     return result.q if result.success else seed_q
+
+
+def held_objects(kb: KnowledgeBase, manipulator: str) -> list[str]:
+    """What the world says the manipulator's hand holds (``?o care:bound manipulator``)."""
+    return sorted(local_name(o) for o in kb.graph.subjects(CARE.bound, WORLD[manipulator])
+                  if isinstance(o, URIRef))
+
+
+def holding_configuration(kinematics: Kinematics, kb: KnowledgeBase, name: str,
+                          seed_q: np.ndarray) -> np.ndarray:
+    """Joint angles putting the hand at a grasp of ``name`` where the world has it (the first
+    of its grasps, by label, that the IK reaches): a world may start with an object in hand."""
+    pose = kb.pose(name)
+    for grasp in kb.grasps(name):
+        result = kinematics.ik(pose @ grasp.frame, seed=seed_q, restarts=True)
+        if result.success:
+            return result.q
+    raise UserError(f"the world has {name} in the hand (care:bound), but no grasp of it is "
+                    f"reachable where it is ({', '.join(f'{v:.3f}' for v in pose[:3, 3])})")
 
 
 Box = tuple[tuple[float, float, float], tuple[float, float, float]]
@@ -67,7 +88,13 @@ class Session:
         self.kinematics = Kinematics(robot, seed=seed)
         self.sim = Executor(kb, mode="kinematic", gui=not headless, robot=robot,
                             manipulator=self.manipulator)
-        self.sim.reset_joints(start_configuration(self.kinematics, self.sim.joint_positions()))
+        held = held_objects(kb, self.manipulator)
+        if held:  # the world starts with an object in hand: the hand at its grasp, bound to it
+            q0 = holding_configuration(self.kinematics, kb, held[0], self.sim.joint_positions())
+            self.sim.reset_joints(q0)
+            self.sim.bind(held[0])
+        else:
+            self.sim.reset_joints(start_configuration(self.kinematics, self.sim.joint_positions()))
         registry = GeometricRegistry.default()
         registry.use_frame_reachability(ik_reachability(Kinematics(robot, seed=seed)))
         self.engine = IntentionEngine(kb, manipulator=self.manipulator, registry=registry)

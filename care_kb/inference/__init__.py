@@ -7,6 +7,8 @@
 - :mod:`.sync` — :class:`LiveGraph`: follows the KB's change events and the manipulator's reach;
 - :mod:`.points`, :mod:`.ranking` — distance points (Fig. 14) and :class:`Candidate` ranking;
 - :mod:`.roles` — the ODB's subject / target / focus of each action;
+- :mod:`.interaction`, :mod:`.posterior` — the command-history posterior over the candidates
+  (maximum-entropy cost-to-go likelihood, exponential forgetting, ODB priors);
 - :mod:`.engine` — :class:`IntentionEngine`, the facade the controller and the CLI use.
 
 The layer imports only ``kb``, ``symbolic`` and ``geometry``.
@@ -22,7 +24,14 @@ from care_kb.inference.geometric import (
     GeometricRegistry,
 )
 from care_kb.inference.graph import Edge, GraphStats, IntentionGraph
+from care_kb.inference.interaction import Interaction, InteractionModel, Motion
 from care_kb.inference.points import DistancePoints
+from care_kb.inference.posterior import (
+    Belief,
+    ForgettingPosterior,
+    IntentionPosterior,
+    PosteriorParams,
+)
 from care_kb.inference.query import feasible
 from care_kb.inference.ranking import DEFAULT_EE_OFFSET, Candidate, rank
 from care_kb.inference.roles import ActionRoles, read_roles
@@ -34,16 +43,23 @@ __all__ = [
     "HANDLE_REACHABLE",
     "POUR_FRAME_REACHABLE",
     "ActionRoles",
+    "Belief",
     "Candidate",
     "DistancePoints",
     "Edge",
+    "ForgettingPosterior",
     "FrameReachability",
     "GeometricFn",
     "GeometricRegistry",
     "GraphStats",
     "IntentionEngine",
     "IntentionGraph",
+    "IntentionPosterior",
+    "Interaction",
+    "InteractionModel",
     "LiveGraph",
+    "Motion",
+    "PosteriorParams",
     "feasible",
     "rank",
     "read_roles",

@@ -4,6 +4,7 @@
     engine.feasible()                            # [GroundAction, ...], sorted
     engine.candidates(ee=[0.5, 0.0, 0.9])        # [Candidate(action, distance), ...], nearest first
     engine.registry.use_frame_reachability(ik_reachability(kinematics))   # IK, one line
+    posterior = engine.posterior()               # the command-history posterior over them
 
 The engine follows the KB's change events (apply an action's effects, add or remove an
 object, move the base: the graph follows). Close it (or use it as a context manager) to stop.
@@ -20,6 +21,8 @@ import numpy.typing as npt
 from care_kb.errors import UserError
 from care_kb.inference.geometric import GeometricRegistry
 from care_kb.inference.graph import IntentionGraph
+from care_kb.inference.interaction import Interaction, InteractionModel, read_interactions
+from care_kb.inference.posterior import IntentionPosterior, PosteriorParams
 from care_kb.inference.query import feasible
 from care_kb.inference.ranking import Candidate, default_ee, rank
 from care_kb.inference.sync import LiveGraph
@@ -48,6 +51,7 @@ class IntentionEngine:
         self.live.listeners.append(self.registry.forget)
         self._check = self.registry.bind(kb)
         self._starts: dict[float, tuple[list[str], int]] = {}
+        self._interactions: dict[str, Interaction] | None = None
 
     @property
     def graph(self) -> IntentionGraph:
@@ -117,3 +121,20 @@ class IntentionEngine:
     def candidates(self, ee: npt.ArrayLike | None = None, within: float | None = None) -> list[Candidate]:
         """The feasible actions ranked by the distance to their focus, nearest first."""
         return self.rank(self.feasible(within), ee)
+
+    # ------------------------------------------------------------------ posterior
+    @property
+    def interactions(self) -> dict[str, Interaction]:
+        """Each action's interaction points, read from the ODB at the first use (one query)."""
+        if self._interactions is None:
+            params = {name: schema.parameter_names for name, schema in self.live.dom.actions.items()}
+            self._interactions = read_interactions(self.kb, params, self.live.roles)
+        return self._interactions
+
+    def posterior(self, params: PosteriorParams | None = None) -> IntentionPosterior:
+        """A new command-history posterior over this engine's candidates (:mod:`.posterior`);
+        it follows the KB's object edits with the engine."""
+        model = InteractionModel(self.kb, self.live.points, self.interactions)
+        posterior = IntentionPosterior(self.kb, model, params)
+        self.live.listeners.append(posterior.forget)
+        return posterior

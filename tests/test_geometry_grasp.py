@@ -166,7 +166,7 @@ def test_fixture_step_pushing_on_along_the_approach_is_toward_the_target():
     out = fixture_step(p, t, [0.0, 0.0, -0.001], approach=[0.0, 0.0, -1.0])
     np.testing.assert_allclose(out, p + 0.001 * (t - p) / dist)
     # Farther than APPROACH_CAPTURE the thesis's rule alone holds: sideways-and-down passes.
-    far = np.array([0.1, 0.05, 0.001])
+    far = np.array([0.1, 0.05, -0.002])  # d·û = −0.01·0.002/0.05 < 0
     np.testing.assert_allclose(fixture_step(far, t, [0.0, 0.0, -0.01], approach=[0.0, 0.0, -1.0]),
                                far + [0.0, 0.0, -0.01])
     # Pulling back against the approach and away from the target still passes (cancel).

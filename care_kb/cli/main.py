@@ -27,6 +27,8 @@ GROUPS = (
     "activities",
     "robot",
     "sim",
+    "eval",
+    "study",
 )
 
 

@@ -55,7 +55,7 @@ def run(session: Session, task: Task, device: InputDevice, *, seconds: float = 1
         now = session.t
         device.observe(observe(session), now)
         twist = device.read(now)
-        report = session.step(twist, dt)
+        report = session.step(twist, dt, grip=device.grip(now))
         pos = report.ee_pose[:3, 3]
         path += float(np.linalg.norm(pos - last_pos))
         last_pos = pos.copy()

@@ -5,7 +5,9 @@ velocity command ``[vx, vy, vz, wx, wy, wz]`` in the world frame, in m/s and rad
 loop calls ``device.read(now)`` once per step; ``None`` means "no new command since the last
 read" (the safety filter then holds the last command until its deadman timeout, see
 ``care_kb.control.safety``). Every device's output goes through the same post-processing, in
-this order: per-axis deadband (raw device units) → scaling → DoF mask.
+this order: per-axis deadband (raw device units) → scaling → DoF mask. A device with a grasp
+button also gives a **grip** command (``device.grip(now)``: close, open, or None for none),
+which direct control — the baseline without shared autonomy — needs to grasp and let go.
 """
 
 from __future__ import annotations
@@ -215,6 +217,12 @@ class InputDevice(ABC):
         with np.errstate(invalid="ignore"):
             out: Twist = np.where(self._gain != 0.0, u * self._gain, 0.0)
         return out
+
+    def grip(self, now: float) -> bool | None:
+        """The hand command at time ``now``: True to close it on what is at hand, False to open
+        it, None for no grip channel (shared autonomy grasps and releases by itself; direct
+        control, the baseline, acts on this). Read once per step, after :meth:`read`."""
+        return None
 
     def observe(self, observation: Observation, now: float) -> None:  # noqa: B027 - optional hook
         """Show the device what a person would see at time ``now``. Only simulated operators

@@ -1,0 +1,153 @@
+"""``care-kb eval``: the simulated-operator study of shared autonomy against direct control.
+
+    care-kb eval                                   # 4 tasks × 2 modes × 20 trials → eval/
+    care-kb eval --tasks pour,drawer --trials 5 --seed 3 --out /tmp/study --json
+    care-kb eval --quick                           # 1 trial of 2 short tasks (the test suite's)
+    care-kb eval --operator noisy.toml             # another operator model (TOML)
+
+Every argument is checked before a trial runs; nothing is written until the study is done.
+Progress goes to stderr, one line per trial; with ``--json`` the last line on stdout is the
+summary object. See docs/evaluation.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from care_kb.cli.common import add_json, print_json
+from care_kb.errors import UserError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from care_kb.evaluation.study import DEFAULT_TRIALS, EXTRA_STUDIES, MODES, QUICK_TASKS, TASKS
+
+    parser = subparsers.add_parser(
+        "eval",
+        help="simulated-operator study: shared autonomy against direct control",
+        description="Run the study headless: per trial a seeded placement, the operator model, "
+        "a time limit; report.md, figures and results.json in --out.",
+    )
+    parser.add_argument(
+        "--tasks",
+        default=None,
+        help=f"comma-separated, among {', '.join((*TASKS, *EXTRA_STUDIES))} "
+        f"(default: {','.join(TASKS)}; with --quick: {','.join(QUICK_TASKS)})",
+    )
+    parser.add_argument(
+        "--modes", default=",".join(MODES), help="comma-separated: shared, direct (default both)"
+    )
+    parser.add_argument(
+        "--trials", default=str(DEFAULT_TRIALS), help=f"trials per task and mode (default {DEFAULT_TRIALS})"
+    )
+    parser.add_argument("--seed", default="0", help="study seed, an integer >= 0 (default 0)")
+    parser.add_argument("--operator", metavar="FILE", help="operator model parameters, a TOML file")
+    parser.add_argument("--out", default="eval", metavar="DIR", help="report directory (default: eval/)")
+    parser.add_argument(
+        "--workers", default=None, help="worker processes (default: 2, or the cores there are)"
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="a short study: 1 trial each, 45 s limit (2 short tasks unless named)",
+    )
+    add_json(parser)
+    parser.set_defaults(func=cmd_eval)
+
+
+def _int(text: str, what: str, low: int, high: int | None = None) -> int:
+    try:
+        value = int(text)
+    except (TypeError, ValueError):
+        value = None
+    if value is None or value < low or (high is not None and value > high):
+        bound = f"{low}..{high}" if high is not None else f">= {low}"
+        raise UserError(f"--{what}: expected an integer {bound}, got {text!r}")
+    return value
+
+
+def _out_dir(text: str) -> Path:
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {text}: exists and is not a directory")
+    parent = next((p for p in (out, *out.parents) if p.exists()), Path("."))
+    if not parent.is_dir():
+        raise UserError(f"--out {text}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK):
+        raise UserError(f"--out {text}: {parent} is not writable")
+    return out
+
+
+def config_from_args(args: argparse.Namespace) -> Any:
+    """The StudyConfig the arguments ask for; UserError on the first bad one."""
+    from care_kb.evaluation.operator import load_operator
+    from care_kb.evaluation.study import (
+        EXTRA_STUDIES,
+        MAX_TRIALS,
+        MODES,
+        TASKS,
+        StudyConfig,
+        default_workers,
+        parse_list,
+        quick_config,
+    )
+
+    tasks = TASKS if args.tasks is None else parse_list(args.tasks, (*TASKS, *EXTRA_STUDIES), "tasks")
+    modes = parse_list(args.modes, MODES, "modes")
+    trials = _int(args.trials, "trials", 1, MAX_TRIALS)
+    seed = _int(args.seed, "seed", 0, 10**9)
+    workers = default_workers() if args.workers is None else _int(args.workers, "workers", 1, 64)
+    operator = load_operator(args.operator)
+    config = StudyConfig(
+        tasks=tasks, modes=modes, trials=trials, seed=seed, operator=operator, workers=workers
+    )
+    return quick_config(config, tasks_given=args.tasks is not None) if args.quick else config
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from care_kb.evaluation.metrics import summarize
+    from care_kb.evaluation.report import table1, write_report
+    from care_kb.evaluation.study import run_extras, run_study
+
+    config = config_from_args(args)
+    out = _out_dir(args.out)
+    if config.extra_studies:  # fail now, not after the simulated trials, if one is missing
+        from care_kb.evaluation.study import extra_runner
+
+        for name in config.extra_studies:
+            extra_runner(name)
+
+    def progress(result: Any, done: int, total: int) -> None:
+        verdict = f"success {result.seconds:.1f} s" if result.success else f"failed ({result.seconds:.0f} s)"
+        print(
+            f"[{done}/{total}] {result.task} {result.mode} #{result.index} seed {result.seed} "
+            f"({result.variant}): {verdict}, wall {result.wall_seconds:.1f} s",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    started = time.perf_counter()
+    results = run_study(config, progress=progress)
+    extras = run_extras(config)
+    wall = time.perf_counter() - started
+    summary = summarize(results) + [row for e in extras for row in e.rows]
+    files = write_report(out, config, results, summary, wall, extras)
+    if args.json:
+        print_json(
+            {
+                "summary": summary,
+                "seed": config.seed,
+                "trials": config.trials,
+                "out": str(out),
+                "files": [str(f) for f in files],
+                "wall_seconds": round(wall, 1),
+            }
+        )
+    else:
+        print(table1(summary, config.simulated_tasks, config.modes))
+        print(f"\n{len(results)} trials in {wall:.0f} s; report in {out}/report.md")
+    return 0

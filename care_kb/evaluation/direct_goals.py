@@ -1,0 +1,245 @@
+"""What a person must do with direct control (the thesis's baseline), task by task.
+
+Without shared autonomy nothing turns the hand to the grasp, tilts the bottle, keeps the
+wiper on the glass or guides the drawer: the person commands all six axes and presses a grip
+button. Each task here is a list of :class:`~care_kb.evaluation.operator.DirectGoal`: a
+**pose** the hand goes to (the scripted operator follows its rotation with ``dof xyzrpy``,
+with the same noise as on the translations) and whether the grip is closed meanwhile.
+
+The targets are what a person can see and aim at: object poses at the start (where the
+bottle stands, where the bowl is, the glass, the handle) and, once something is held, where
+the *held object* should go — "tilt the bottle over the bowl" is aimed by watching the
+bottle, so those targets are functions of the observation: the hand pose that puts the
+object, as it is held now, at the wanted pose (``wanted · object⁻¹ · hand``).
+
+Nothing here reads the controller or the session: only the KB as it stands before the trial
+(object poses and class geometry — sizes, grasp frames, the bowl's pouring frame) and the
+observations during it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from care_kb.control.tasks import _pick_place_spot
+from care_kb.devices.base import Observation
+from care_kb.devices.scripted import SubGoal
+from care_kb.errors import UserError
+from care_kb.geometry import invert, make_pose, pour_axis, rotate_about_line, symmetric_grasp
+from care_kb.kb import CARE, KnowledgeBase
+
+from .operator import DirectGoal
+
+Array = np.ndarray
+Goal = Callable[[Observation], Array]
+
+POUR_TILT = math.radians(110.0)
+"""How far a direct-mode person tilts the bottle over the bowl: past horizontal (the bottle's
+base above its rim), as the shared pour's third phase requires before it turns back."""
+POUR_HOLD = 1.0
+"""Seconds the person holds the bottle tilted over the bowl, watching it pour."""
+GRASP_TOLERANCE = 0.006
+"""How close (m) the person brings the hand to a grasp or put-down pose before pressing grip
+(direct control closes on an object whose grasp frame is within 4 cm)."""
+LINE_UP = 0.16
+"""Distance (m) in front of an object at which the person lines the hand up before moving in."""
+
+
+def _g(target: Goal, label: str, grip: bool, **kw: Any) -> DirectGoal:
+    """A direct-mode sub-goal: ``target`` (a pose, from the observation), the grip meanwhile."""
+    return DirectGoal(SubGoal(target, label=label, **kw), grip)
+
+
+def _held(name: str) -> Callable[[Observation], bool]:
+    return lambda o: o.facts.get("holding") == name
+
+
+def _free(o: Observation) -> bool:
+    return o.facts.get("holding") is None
+
+
+def _here(o: Observation) -> Array:
+    """The hand's pose now."""
+    return np.asarray(o.ee_pose, dtype=float)
+
+
+def _fixed(T: Array) -> Goal:
+    pose = np.array(T, dtype=float)
+    return lambda o: pose
+
+
+def _object_to(name: str, wanted: Array) -> Goal:
+    """The hand pose that puts ``name``, as it is held now, at ``wanted``."""
+    target = np.array(wanted, dtype=float)
+
+    def goal(o: Observation) -> Array:
+        assert o.ee_pose is not None, "direct-mode goals need the hand's pose"
+        return np.asarray(target @ invert(np.asarray(o.objects[name])) @ np.asarray(o.ee_pose))
+
+    return goal
+
+
+def _raised(T: Array, dz: float) -> Array:
+    out = np.array(T, dtype=float)
+    out[2, 3] += dz
+    return out
+
+
+def _toward_base(kb: KnowledgeBase, point: Array) -> Array:
+    base = kb.pose(kb.instances(CARE.Manipulator)[0])[:3, 3]
+    d = base - point
+    d[2] = 0.0
+    return np.asarray(d / np.linalg.norm(d))
+
+
+def _pick(kb: KnowledgeBase, name: str) -> tuple[list[DirectGoal], Array]:
+    """Line up in front of ``name``, move in, close, lift: the goals and the grasp pose."""
+    obj = kb.pose(name)
+    grasp_rel = kb.grasps(name)[0].frame
+    height = float(grasp_rel[2, 3])
+    in_front = obj[:3, 3] + LINE_UP * _toward_base(kb, obj[:3, 3]) + np.array([0.0, 0.0, height])
+    if kb.value(name, CARE.symmetryAxis) is not None:
+        grasp = symmetric_grasp(obj, grasp_rel, in_front)
+    else:
+        grasp = obj @ grasp_rel
+    pre = make_pose(grasp[:3, :3], in_front) if kb.value(name, CARE.symmetryAxis) is not None \
+        else _raised(grasp, 0.10)
+    goals = [
+        _g(_fixed(pre), f"line up with {name}", False, tolerance=0.02, dwell=0.1),
+        _g(_fixed(grasp), f"reach {name}", False, tolerance=GRASP_TOLERANCE, dwell=0.1),
+        _g(_fixed(grasp), f"grip {name}", True, done=_held(name), timeout=3.0),
+        _g(_fixed(_raised(grasp, 0.15)), "lift", True, tolerance=0.02, dwell=0.1),
+    ]
+    return goals, grasp
+
+
+def _put_down(name: str, at: Array, *, carry_height: float = 0.10) -> list[DirectGoal]:
+    """Carry ``name`` above ``at``, lower it onto ``at``, let go, move the hand away."""
+    return [
+        _g(_object_to(name, _raised(at, carry_height)), "carry", True, tolerance=0.02, dwell=0.1),
+        _g(_object_to(name, at), "put down", True, tolerance=GRASP_TOLERANCE, dwell=0.2),
+        _g(_here, "let go", False, done=_free, timeout=3.0, latch=True),
+        _g(lambda o: _raised(_here(o), 0.12), "retreat", False, latch=True, tolerance=0.03),
+    ]
+
+
+# ------------------------------------------------------------------------- the tasks
+def pick_place_goals(kb: KnowledgeBase) -> list[DirectGoal]:
+    """Pick the bottle and put it down 12 cm to the freer side (``tasks.py``'s pick-place)."""
+    goals, _ = _pick(kb, "bottle")
+    spot = kb.pose("bottle")
+    spot[:2, 3] = _pick_place_spot(kb, kb.pose)[:2]
+    return goals + _put_down("bottle", spot)
+
+
+def pour_goals(kb: KnowledgeBase) -> list[DirectGoal]:
+    """Pick the bottle, tilt it over the bowl past horizontal, set it upright, put it back."""
+    goals, _ = _pick(kb, "bottle")
+    home = kb.pose("bottle")
+    bowl = kb.pose("bowl")
+    tool = kb.relative_pose("bottle", CARE.toolframe)
+    bowl_tool = kb.relative_pose("bowl", CARE.toolframe)
+    pouring = kb.relative_pose("bowl", CARE.pouringFrame)
+    assert tool is not None and bowl_tool is not None and pouring is not None
+    P = (bowl @ pouring)[:3, 3]
+    away = home[:3, 3] - bowl[:3, 3]
+    away[2] = 0.0
+    away /= np.linalg.norm(away)
+    # Upright beside the bowl, the rim 16 cm from the bowl's axis and 12 cm above the pouring
+    # frame: the bottle clears the bowl's wall.
+    beside = make_pose(np.eye(3), P + 0.16 * away + np.array([0.0, 0.0, 0.12]) - tool[:3, 3])
+    axis = pour_axis(beside, bowl, (bowl @ bowl_tool)[:3, 3])
+    upright_at_p = make_pose(np.eye(3), P - tool[:3, 3])
+    tilted = rotate_about_line(upright_at_p, P, axis, POUR_TILT)
+    goals += [
+        _g(_object_to("bottle", beside), "beside bowl", True, tolerance=0.02, dwell=0.1),
+        _g(_object_to("bottle", tilted), "tilt, pour", True, tolerance=0.015, dwell=POUR_HOLD),
+        _g(_object_to("bottle", beside), "upright", True, tolerance=0.02, dwell=0.1),
+    ]
+    return goals + _put_down("bottle", home)
+
+
+def wipe_goals(kb: KnowledgeBase) -> list[DirectGoal]:
+    """Pick the wiper, turn it flat against the glass, two strokes on it, put it back."""
+    goals, _ = _pick(kb, "wiper")
+    home = kb.pose("wiper")
+    window = kb.pose("window")
+    roi = kb.roi("window")
+    tool = kb.relative_pose("wiper", CARE.toolframe)
+    assert roi is not None and tool is not None
+    p1, p2, p3 = ((window @ np.append(p, 1.0))[:3] for p in roi)
+    normal = np.cross(p2 - p1, p3 - p1)
+    normal /= np.linalg.norm(normal)
+    toward_robot = -normal if (window[:3, :3].T @ normal)[0] > 0 else normal  # ROI: the -x face
+    centre = p1 + 0.5 * (p2 - p1) + 0.6 * (p3 - p1)
+    left, right = centre - 0.25 * (p2 - p1), centre + 0.25 * (p2 - p1)
+    flat = window[:3, :3]  # the wiper's edge (its +x end) square to the glass
+
+    def edge_at(point: Array) -> Array:
+        return make_pose(flat, point - flat @ tool[:3, 3])
+
+    def on_glass(point: Array, label: str, dwell: float = 0.1) -> DirectGoal:
+        return _g(_object_to("wiper", edge_at(point)), label, True, tolerance=0.015, dwell=dwell,
+                  timeout=20.0)
+
+    def stroke(start: Array, end: Array, label: str) -> list[DirectGoal]:
+        """A sweep, re-aimed at a third and two thirds of the way: the person watches the edge
+        stay on the glass (there is nothing to press against in the simulation)."""
+        between = [on_glass(start + f * (end - start), f"{label} ({i}/3)", 0.0)
+                   for i, f in ((1, 1 / 3), (2, 2 / 3))]
+        return [*between, on_glass(end, label)]
+
+    goals += [
+        _g(_object_to("wiper", edge_at(left + 0.15 * toward_robot)), "approach, turn flat", True,
+           tolerance=0.02, dwell=0.1),
+        on_glass(left, "touch"), *stroke(left, right, "stroke 1"), *stroke(right, left, "stroke 2"),
+        _g(_object_to("wiper", edge_at(left + 0.20 * toward_robot)), "leave", True,
+           tolerance=0.02, dwell=0.1),
+    ]
+    return goals + _put_down("wiper", home)
+
+
+def drawer_goals(kb: KnowledgeBase) -> list[DirectGoal]:
+    """Line up with the handle, grip it, pull the drawer out along its slide, let go."""
+    drawer = kb.pose("drawer")
+    closed = kb.relative_pose("drawer", CARE.handleClosed)
+    opened = kb.relative_pose("drawer", CARE.handleOpen)
+    assert closed is not None and opened is not None
+    grasp = drawer @ kb.grasps("drawer")[0].frame
+    out = drawer[:3, :3] @ (opened[:3, 3] - closed[:3, 3])  # the pull, world frame
+
+    def moved(T: Array, by: Array) -> Array:
+        M = np.array(T, dtype=float)
+        M[:3, 3] += by
+        return M
+
+    unit = out / np.linalg.norm(out)
+    opened_grasp = moved(grasp, out)
+    return [
+        _g(_fixed(moved(grasp, 0.09 * unit)), "line up with handle", False, tolerance=0.02, dwell=0.1),
+        _g(_fixed(grasp), "reach handle", False, tolerance=GRASP_TOLERANCE, dwell=0.1),
+        _g(_fixed(grasp), "grip handle", True, done=_held("drawer"), timeout=3.0),
+        _g(_fixed(opened_grasp), "pull open", True, tolerance=0.01, dwell=0.2, timeout=30.0),
+        _g(_here, "let go", False, done=_free, timeout=3.0, latch=True),
+        _g(_fixed(moved(opened_grasp, 0.08 * unit + np.array([0.0, 0.0, 0.10]))), "retreat", False,
+           tolerance=0.03),
+    ]
+
+
+DIRECT_GOALS: dict[str, Callable[[KnowledgeBase], list[DirectGoal]]] = {
+    "pick-place": pick_place_goals, "pour": pour_goals, "wipe": wipe_goals, "drawer": drawer_goals,
+}
+
+
+def direct_goals(task: str, kb: KnowledgeBase) -> list[DirectGoal]:
+    """The direct-mode sub-goals of ``task`` in the world ``kb`` (as it stands before the trial)."""
+    try:
+        build = DIRECT_GOALS[task]
+    except KeyError:
+        raise UserError(f"no direct-mode sub-goals for task {task!r}; expected one of: "
+                        f"{', '.join(DIRECT_GOALS)}") from None
+    return build(kb)

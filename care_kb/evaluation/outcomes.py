@@ -1,0 +1,294 @@
+"""Did the trial do the task? One judge per task, the same in both modes, on simulator geometry.
+
+Shared mode writes each completed activity's PDDL effects into the KB, but direct control —
+the baseline — has no activities: its controller writes the pick and release effects of the
+grip button and nothing else (no ``filled``, no ``clean``; and a drawer let go anywhere
+counts as ``open``). A comparison needs one criterion for both, so a trial is scored the way
+an experimenter watching the screen would score it, from the simulated objects' poses step
+by step (a judge is stateful: "the bottle was tilted over the bowl" is remembered):
+
+* ``pick-place`` — the bottle was held, and now stands upright (within 8°) on the desk,
+  let go, within :data:`PLACE_TOLERANCE` of its spot (12 cm to the freer side of where it
+  stood, the task's rule);
+* ``pour`` — the bottle was tilted past horizontal (its base above its rim) with its rim
+  above the bowl's opening, and now stands upright on the desk, let go;
+* ``wipe`` — the wiper's edge (its toolframe) swept the glass in contact (within
+  :data:`CONTACT` of the plane, inside the region of interest; lifted for at most
+  :data:`MAX_GAP`) in at least two strokes of :data:`MIN_STROKE` each, back and forth, and
+  the wiper now lies on the table, let go;
+* ``drawer`` — the drawer was pulled out to at least :data:`OPEN_FRACTION` of its travel and
+  the hand let go of it.
+
+The task's own check (``care_kb.control.tasks``, KB facts and geometry) is reported next to
+it for every trial (``kb_success``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from care_kb.control.tasks import PLACED_WITHIN, _pick_place_spot
+from care_kb.errors import UserError
+from care_kb.geometry import tilt_angle
+from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb.placement import roi_plane
+
+Array = np.ndarray
+
+SETTLE = 0.2
+"""Seconds an outcome must hold before it counts."""
+UPRIGHT = 0.99
+"""An object stands upright when its z axis is this close to world up (cos ≈ 8°)."""
+REST = 0.015
+"""An object rests on its support when its frame is this close (m) to the support's top."""
+PLACE_TOLERANCE = PLACED_WITHIN
+"""pick-place: how near (m, horizontally) the bottle must end up to the spot asked for (the
+task's own tolerance)."""
+CONTACT = 0.015
+"""wipe: the edge touches the glass when it is this close (m) to its plane, either side."""
+MIN_STROKE = 0.15
+"""wipe: the shortest sweep (m, along the glass) that counts as a stroke."""
+REVERSAL = 0.02
+"""wipe: a sweep ends when the edge comes back this far (m) from its furthest point."""
+MAX_GAP = 0.3
+"""wipe: a sweep survives the edge leaving the glass for at most this long (s): a wiper
+lifted for a moment still wipes the stroke."""
+STROKES = 2
+OPEN_FRACTION = 0.9
+"""drawer: the fraction of its travel the drawer must be pulled out to."""
+
+
+class Judge:
+    """Scores one trial; called every step as ``judge(kb, sim)`` (the task's success check).
+
+    The outcome must hold for :data:`SETTLE` seconds before the judge says so (an object let
+    go must stay put; and the controller writes the effects of the step that released it to
+    the KB a step later). :attr:`done_at` is when it first held: the completion time.
+    """
+
+    task = ""
+    dt = 0.01
+    steps = 0
+    done_at: float | None = None
+
+    def __call__(self, kb: KnowledgeBase, sim: Any) -> bool:
+        self.steps += 1
+        self.update(sim)
+        now = self.steps * self.dt
+        if not self.verdict(sim):
+            self.done_at = None
+            return False
+        if self.done_at is None:
+            self.done_at = now
+        return now - self.done_at >= SETTLE - 1e-9
+
+    def update(self, sim: Any) -> None:
+        """Remember what this step showed."""
+
+    def verdict(self, sim: Any) -> bool:
+        raise NotImplementedError
+
+    def details(self) -> dict[str, Any]:
+        """What the judge saw, for results.json."""
+        return {}
+
+
+def _upright(T: Array) -> bool:
+    return bool(T[2, 2] >= UPRIGHT)
+
+
+class _RestsOn:
+    """Whether a pose rests on a support's top, inside its region of interest."""
+
+    def __init__(self, kb: KnowledgeBase, support: str) -> None:
+        self.plane = roi_plane(kb, support)
+
+    def __call__(self, T: Array) -> bool:
+        a, b, d = self.plane.coordinates(T[:3, 3])
+        return abs(d) <= REST and 0.0 <= a <= 1.0 and 0.0 <= b <= 1.0
+
+
+class PickPlaceJudge(Judge):
+    task = "pick-place"
+
+    def __init__(self, kb: KnowledgeBase) -> None:
+        self.spot = _pick_place_spot(kb, kb.pose)
+        self.rests = _RestsOn(kb, "desk")
+        self.held = False
+        self.miss = math.inf
+
+    def update(self, sim: Any) -> None:
+        self.held |= sim.bound == "bottle"
+
+    def verdict(self, sim: Any) -> bool:
+        if not self.held or sim.bound is not None:
+            return False
+        T = sim.object_pose("bottle")
+        self.miss = float(np.linalg.norm(T[:2, 3] - self.spot[:2]))
+        return _upright(T) and self.rests(T) and self.miss <= PLACE_TOLERANCE
+
+    def details(self) -> dict[str, Any]:
+        return {"held": self.held, "distance_to_spot": None if math.isinf(self.miss) else round(self.miss, 4)}
+
+
+class PourJudge(Judge):
+    task = "pour"
+
+    def __init__(self, kb: KnowledgeBase) -> None:
+        tool = kb.relative_pose("bottle", CARE.toolframe)
+        assert tool is not None
+        self.tool = tool
+        bowl = kb.pose("bowl")
+        bowl_tool = kb.relative_pose("bowl", CARE.toolframe)
+        assert bowl_tool is not None
+        self.axis = bowl[:3, 3]
+        self.rim_z = float((bowl @ bowl_tool)[2, 3])
+        self.radius = kb.number("bowl", CARE.radius)
+        self.rests = _RestsOn(kb, "desk")
+        self.held = False
+        self.poured = False
+        self.max_tilt_over = 0.0
+
+    def update(self, sim: Any) -> None:
+        if sim.bound != "bottle":
+            return
+        self.held = True
+        T = sim.object_pose("bottle")
+        rim = (T @ self.tool)[:3, 3]
+        over = float(np.linalg.norm(rim[:2] - self.axis[:2])) < self.radius and rim[2] > self.rim_z
+        if over:
+            tilt = tilt_angle(T)
+            self.max_tilt_over = max(self.max_tilt_over, tilt)
+            self.poured |= tilt > math.pi / 2
+
+    def verdict(self, sim: Any) -> bool:
+        if not self.poured or sim.bound is not None:
+            return False
+        T = sim.object_pose("bottle")
+        return _upright(T) and self.rests(T)
+
+    def details(self) -> dict[str, Any]:
+        return {"held": self.held, "poured": self.poured,
+                "max_tilt_over_bowl_deg": round(math.degrees(self.max_tilt_over), 1)}
+
+
+class WipeJudge(Judge):
+    task = "wipe"
+
+    def __init__(self, kb: KnowledgeBase, dt: float = 0.01) -> None:
+        self.max_gap_steps = round(MAX_GAP / dt)
+        self._gap = 0
+        self.breaks = 0
+        tool = kb.relative_pose("wiper", CARE.toolframe)
+        roi = kb.roi("window")
+        assert tool is not None and roi is not None
+        self.tool = tool
+        window = kb.pose("window")
+        p1, p2, p3 = ((window @ np.append(p, 1.0))[:3] for p in roi)
+        self.p1 = p1
+        self.width = float(np.linalg.norm(p2 - p1))
+        self.height = float(np.linalg.norm(p3 - p1))
+        self.u = (p2 - p1) / self.width
+        self.v = (p3 - p1) / self.height
+        n = np.cross(self.u, self.v)
+        self.n = n / np.linalg.norm(n)
+        self.rests = _RestsOn(kb, "table")
+        self.held = False
+        self.strokes: list[float] = []
+        self.contact_time_steps = 0
+        self._anchor: float | None = None
+        self._extreme: float | None = None
+
+    def _close_sweep(self) -> None:
+        if self._anchor is not None and self._extreme is not None:
+            length = abs(self._extreme - self._anchor)
+            if length >= MIN_STROKE:
+                self.strokes.append(round(length, 4))
+
+    def _end_sweep(self) -> None:
+        self._close_sweep()
+        self._anchor = self._extreme = None
+        self._gap = 0
+
+    def update(self, sim: Any) -> None:
+        if sim.bound != "wiper":
+            self._end_sweep()
+            return
+        self.held = True
+        edge = (sim.object_pose("wiper") @ self.tool)[:3, 3]
+        q = edge - self.p1
+        a, b, d = float(q @ self.u), float(q @ self.v), float(q @ self.n)
+        touching = abs(d) <= CONTACT and -0.01 <= a <= self.width + 0.01 and -0.01 <= b <= self.height + 0.01
+        if not touching:
+            if self._anchor is not None:
+                self._gap += 1
+                if self._gap == 1:
+                    self.breaks += 1
+                if self._gap > self.max_gap_steps:
+                    self._end_sweep()
+            return
+        self._gap = 0
+        self.contact_time_steps += 1
+        if self._anchor is None or self._extreme is None:
+            self._anchor = self._extreme = a
+            return
+        direction = math.copysign(1.0, self._extreme - self._anchor) if self._extreme != self._anchor else 0.0
+        if direction == 0.0 or (a - self._extreme) * direction > 0.0:
+            self._extreme = a  # the sweep goes on
+        elif abs(a - self._extreme) >= REVERSAL:  # turned back: the sweep ends at its extreme
+            self._close_sweep()
+            self._anchor, self._extreme = self._extreme, a
+
+    def _strokes_now(self) -> int:
+        ongoing = (self._anchor is not None and self._extreme is not None
+                   and abs(self._extreme - self._anchor) >= MIN_STROKE)
+        return len(self.strokes) + int(ongoing)
+
+    def verdict(self, sim: Any) -> bool:
+        if sim.bound is not None or len(self.strokes) < STROKES:
+            return False
+        T = sim.object_pose("wiper")
+        return _upright(T) and self.rests(T)
+
+    def details(self) -> dict[str, Any]:
+        return {"held": self.held, "strokes": self._strokes_now(), "stroke_lengths": list(self.strokes),
+                "contact_steps": self.contact_time_steps, "contact_breaks": self.breaks}
+
+
+class DrawerJudge(Judge):
+    task = "drawer"
+
+    def __init__(self, kb: KnowledgeBase) -> None:
+        closed = kb.relative_pose("drawer", CARE.handleClosed)
+        opened = kb.relative_pose("drawer", CARE.handleOpen)
+        assert closed is not None and opened is not None
+        self.travel = float(np.linalg.norm(opened[:3, 3] - closed[:3, 3]))
+        self.held = False
+        self.slide = 0.0
+
+    def update(self, sim: Any) -> None:
+        self.held |= sim.bound == "drawer"
+        self.slide = float(sim.joint_value("drawer"))
+
+    def verdict(self, sim: Any) -> bool:
+        return self.held and sim.bound is None and self.slide >= OPEN_FRACTION * self.travel
+
+    def details(self) -> dict[str, Any]:
+        return {"held": self.held, "slide": round(self.slide, 4), "travel": round(self.travel, 4)}
+
+
+JUDGES: dict[str, Callable[[KnowledgeBase], Judge]] = {
+    "pick-place": PickPlaceJudge, "pour": PourJudge, "wipe": WipeJudge, "drawer": DrawerJudge,
+}
+
+
+def judge_for(task: str, kb: KnowledgeBase) -> Judge:
+    """A fresh judge for one trial of ``task`` in the world ``kb`` as it stands before the trial."""
+    try:
+        return JUDGES[task](kb)
+    except KeyError:
+        raise UserError(f"no judge for task {task!r}; expected one of: {', '.join(JUDGES)}") from None

@@ -1,0 +1,330 @@
+"""The study's report in ``--out DIR``: report.md, figures as PNG, results.json.
+
+* ``report.md`` — thesis Table 1 with both modes side by side (success and completion time
+  per task), every metric's spread, success per placement condition, and the figures;
+* ``times.png`` — box plots of completion times per task and mode (thesis Fig. 34: median
+  line, interquartile box, whiskers, outliers as crosses);
+* ``paths_<task>.png`` — for one trial per task and mode (the first that succeeded, else the
+  first), the executed hand path (green) and the operator's commands along it (red arrows:
+  where each would take the hand as given), thesis Figs. 35–38;
+* ``results.json`` — the study's configuration, the summary rows and every trial (its
+  placement, seed, metrics, sub-goals, what the judge saw; the plotted trials' paths).
+
+The files are written to a temporary name and renamed, so a reader never sees half a file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .metrics import ALL_TRIALS, LABELS, METRICS, SUCCESS_ONLY
+from .study import ExtraResult, StudyConfig
+from .trial import TrialResult, path_arrays
+
+THESIS_SHARED_SECONDS = {"pour": 51.5, "drawer": 26.5, "wipe": 86.6}
+"""Thesis Table 1: average execution times (s) of people with shared autonomy (5.4)."""
+TASK_TITLES = {
+    "pour": "Pouring",
+    "wipe": "Wiping",
+    "drawer": "Drawer opening",
+    "pick-place": "Pick and place",
+}
+COMMAND_ARROW_SECONDS = 0.5
+"""A command arrow shows where the command would take the hand in this long, as given."""
+MODE_COLOURS = {"shared": "#4c72b0", "direct": "#dd8452"}
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def _save(fig: Any, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    fig.savefig(tmp, format="png")
+    os.replace(tmp, path)
+
+
+def _fmt(x: float | None, digits: int = 1) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
+
+
+def _row(summary: Sequence[dict[str, Any]], task: str, mode: str) -> dict[str, Any] | None:
+    return next((r for r in summary if r["task"] == task and r["mode"] == mode), None)
+
+
+def plotted_trial(results: Sequence[TrialResult], task: str, mode: str) -> TrialResult | None:
+    """The trial whose paths are drawn: the first successful one, else the first."""
+    group = [r for r in results if r.task == task and r.mode == mode]
+    return next((r for r in group if r.success), group[0] if group else None)
+
+
+# ------------------------------------------------------------------------- markdown
+def table1(summary: Sequence[dict[str, Any]], tasks: Sequence[str], modes: Sequence[str]) -> str:
+    """Thesis Table 1, both modes side by side: success and completion time (mean ± std, median)."""
+    head = ["Activity"]
+    for mode in modes:
+        head += [f"{mode}: success", f"{mode}: average time (s)", f"{mode}: median (s)"]
+    head.append("thesis, people, shared (s)")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for task in tasks:
+        cells = [TASK_TITLES.get(task, task)]
+        for mode in modes:
+            row = _row(summary, task, mode)
+            if row is None:
+                cells += ["–", "–", "–"]
+                continue
+            t = row["seconds"]
+            cells += [
+                f"{row['successes']}/{row['trials']} ({100 * row['success_rate']:.0f} %)",
+                f"{_fmt(t['mean'])} ± {_fmt(t['std'])}" if t["n"] else "–",
+                _fmt(t["median"]),
+            ]
+        cells.append(_fmt(THESIS_SHARED_SECONDS.get(task)))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def metrics_table(summary: Sequence[dict[str, Any]]) -> str:
+    head = ["task", "mode", "metric", "n", "mean", "median", "std", "IQR", "min", "max"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in summary:
+        for metric in METRICS:
+            s = row[metric]
+            digits = 0 if metric in ("corrections", "ik_failures", "safety_holds") else 2
+            lines.append(
+                "| "
+                + " | ".join(
+                    [
+                        row["task"],
+                        row["mode"],
+                        LABELS[metric],
+                        str(s["n"]),
+                        _fmt(s["mean"], 2),
+                        _fmt(s["median"], digits),
+                        _fmt(s["std"], 2),
+                        _fmt(s["iqr"], 2),
+                        _fmt(s["min"], digits),
+                        _fmt(s["max"], digits),
+                    ]
+                )
+                + " |"
+            )
+    return "\n".join(lines)
+
+
+def variants_table(summary: Sequence[dict[str, Any]]) -> str:
+    lines = ["| task | mode | condition | success |", "|---|---|---|---|"]
+    for row in summary:
+        for name, v in row["variants"].items():
+            lines.append(f"| {row['task']} | {row['mode']} | {name} | {v['successes']}/{v['trials']} |")
+    return "\n".join(lines)
+
+
+def markdown(
+    config: StudyConfig,
+    results: Sequence[TrialResult],
+    summary: Sequence[dict[str, Any]],
+    figures: Sequence[str],
+    wall_seconds: float,
+    extras: Sequence[ExtraResult] = (),
+) -> str:
+    tasks = [t for t in config.simulated_tasks if any(r["task"] == t for r in summary)]
+    op = config.operator
+    parts = [
+        "# Shared autonomy against direct control: a simulated-operator study",
+        "",
+        f"{len(results)} trials: tasks {', '.join(tasks) or '–'}, modes {', '.join(config.modes)}, "
+        f"{config.trials} trial(s) each, seed {config.seed} (trial seeds {config.seed}·1000 + index), "
+        f"operator {op.source}, time limits "
+        + ", ".join(f"{t} {config.time_limits[t]:.0f} s" for t in tasks)
+        + f". Wall time {wall_seconds:.0f} s on {config.workers} worker(s)"
+        + (" (quick study)." if config.quick else "."),
+        "",
+        "## Table 1: success and completion time",
+        "",
+        table1(summary, tasks, config.modes),
+        "",
+        "Completion time is simulated seconds from the start to the moment the task's outcome "
+        "held (successful trials only). The thesis column is Table 1 of the thesis: people with "
+        "a SpaceMouse and shared autonomy, in OpenRAVE — a reference, not a like-for-like figure.",
+        "",
+        "A trial succeeds when an experimenter watching the simulation would score it done "
+        "(`care_kb.evaluation.outcomes`, the same test in both modes); the task's own check on "
+        "the KB's facts is reported as `kb_success` in results.json (direct control writes no "
+        "`filled` or `clean` facts).",
+        "",
+        "## Every metric",
+        "",
+        f"{', '.join(LABELS[m] for m in SUCCESS_ONLY)}: successful trials; "
+        f"{', '.join(LABELS[m] for m in ALL_TRIALS)}: all trials.",
+        "",
+        metrics_table(summary),
+        "",
+        "## Success per placement condition",
+        "",
+        variants_table(summary),
+        "",
+    ]
+    if figures:
+        parts += ["## Figures", ""]
+        for name in figures:
+            parts += [f"![{name}]({name})", ""]
+    for extra in extras:
+        if extra.markdown:
+            parts += [extra.markdown.rstrip(), ""]
+    parts += ["## Operator model", "", "```", json.dumps(op.to_dict()["params"], indent=1), "```", ""]
+    return "\n".join(parts)
+
+
+# -------------------------------------------------------------------------- figures
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def times_figure(
+    results: Sequence[TrialResult], tasks: Sequence[str], modes: Sequence[str], path: Path
+) -> None:
+    """Thesis Fig. 34: completion times per task, the modes side by side."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(1.8 + 1.6 * len(tasks) * len(modes) / 2, 4.0), dpi=110)
+    width = 0.8 / max(1, len(modes))
+    for j, mode in enumerate(modes):
+        data = [[r.seconds for r in results if r.task == t and r.mode == mode and r.success] for t in tasks]
+        positions = [i + (j - (len(modes) - 1) / 2) * width for i in range(len(tasks))]
+        kept = [(p, d) for p, d in zip(positions, data, strict=True) if d]
+        if not kept:
+            continue
+        box = ax.boxplot(
+            [d for _, d in kept],
+            positions=[p for p, _ in kept],
+            widths=width * 0.8,
+            patch_artist=True,
+            sym="r+",
+            medianprops={"color": "red"},
+        )
+        for patch in box["boxes"]:
+            patch.set_facecolor(MODE_COLOURS.get(mode, "#999999"))
+            patch.set_alpha(0.6)
+        ax.plot([], [], "s", color=MODE_COLOURS.get(mode, "#999999"), label=mode)
+    ax.set_xticks(range(len(tasks)))
+    ax.set_xticklabels([TASK_TITLES.get(t, t) for t in tasks])
+    ax.set_ylabel("completion time (simulated s)")
+    ax.set_title("Completion times of successful trials")
+    ax.legend(loc="upper left")
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def paths_figure(results: Sequence[TrialResult], task: str, modes: Sequence[str], path: Path) -> bool:
+    """Thesis Figs. 35–38: the executed hand path (green) and the commands along it (red),
+    one trial per mode."""
+    chosen = [(mode, plotted_trial(results, task, mode)) for mode in modes]
+    chosen = [(m, r) for m, r in chosen if r is not None and r.path]
+    if not chosen:
+        return False
+    plt = _pyplot()
+    fig = plt.figure(figsize=(5.2 * len(chosen), 4.8), dpi=110)
+    for k, (mode, trial) in enumerate(chosen, start=1):
+        assert trial is not None
+        ax = fig.add_subplot(1, len(chosen), k, projection="3d")
+        executed, command = path_arrays(trial)
+        ax.plot(executed[:, 0], executed[:, 1], executed[:, 2], color="green", lw=1.6, label="executed")
+        step = max(1, len(executed) // 60)
+        p, u = executed[::step], command[::step] * COMMAND_ARROW_SECONDS
+        moving = np.linalg.norm(u, axis=1) > 1e-4
+        ax.quiver(p[moving, 0], p[moving, 1], p[moving, 2], u[moving, 0], u[moving, 1], u[moving, 2],
+                  color="red", lw=0.8, arrow_length_ratio=0.25,
+                  label=f"command (× {COMMAND_ARROW_SECONDS:g} s)")
+        for name, pose in trial.placement.get("poses", {}).items():
+            ax.scatter([pose[0]], [pose[1]], [pose[2]], color="black", marker="^", s=18)
+            ax.text(pose[0], pose[1], pose[2], f" {name}", fontsize=7)
+        verdict = "success" if trial.success else "failed"
+        ax.set_title(
+            f"{TASK_TITLES.get(task, task)}, {mode} — seed {trial.seed}, {trial.variant}, "
+            f"{verdict} ({trial.seconds:.0f} s)",
+            fontsize=8,
+        )
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_zlabel("z (m)")
+        all_pts = np.vstack([executed, executed + command * COMMAND_ARROW_SECONDS])
+        centre, span = all_pts.mean(axis=0), float(np.ptp(all_pts, axis=0).max()) / 2 + 0.02
+        ax.set_xlim(centre[0] - span, centre[0] + span)
+        ax.set_ylim(centre[1] - span, centre[1] + span)
+        ax.set_zlim(centre[2] - span, centre[2] + span)
+        ax.legend(loc="upper left", fontsize=7)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+    return True
+
+
+# --------------------------------------------------------------------------- writing
+def results_document(
+    config: StudyConfig,
+    results: Sequence[TrialResult],
+    summary: Sequence[dict[str, Any]],
+    wall_seconds: float,
+    extras: Sequence[ExtraResult] = (),
+) -> dict[str, Any]:
+    plotted = {id(plotted_trial(results, t, m)) for t in config.simulated_tasks for m in config.modes}
+    return {
+        "study": {
+            **config.to_dict(),
+            "wall_seconds": round(wall_seconds, 1),
+            "python": platform.python_version(),
+            "machine": platform.machine(),
+        },
+        "summary": list(summary),
+        "trials": [r.to_dict(with_path=id(r) in plotted) for r in results],
+        "extras": {e.name: e.data for e in extras},
+    }
+
+
+def write_report(
+    out: Path,
+    config: StudyConfig,
+    results: Sequence[TrialResult],
+    summary: Sequence[dict[str, Any]],
+    wall_seconds: float,
+    extras: Sequence[ExtraResult] = (),
+) -> list[Path]:
+    """Write every file of the report into ``out`` (created if needed); the paths written."""
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    figures: list[str] = []
+    tasks = [t for t in config.simulated_tasks if any(r.task == t for r in results)]
+    if results:
+        times_figure(results, tasks, config.modes, out / "times.png")
+        figures.append("times.png")
+        for task in tasks:
+            name = f"paths_{task}.png"
+            if paths_figure(results, task, config.modes, out / name):
+                figures.append(name)
+    for extra in extras:
+        for name, draw in extra.figures.items():
+            draw(out / name)
+            figures.append(name)
+    written += [out / f for f in figures]
+    document = results_document(config, results, summary, wall_seconds, extras)
+    _atomic_write(out / "results.json", (json.dumps(document, indent=1) + "\n").encode())
+    _atomic_write(
+        out / "report.md", markdown(config, results, summary, figures, wall_seconds, extras).encode()
+    )
+    return [*written, out / "results.json", out / "report.md"]

@@ -1,0 +1,216 @@
+"""The study: every task × mode × trial, in worker processes, reproducible for a seed.
+
+    config = StudyConfig(tasks=("pour", "wipe"), modes=("shared", "direct"), trials=20, seed=0)
+    results = run_study(config)            # list of TrialResult, in (task, mode, index) order
+    rows = summarize(results)              # care_kb.evaluation.metrics
+
+Trial ``i`` of a study with seed ``s`` has trial seed ``s·1000 + i`` for every task and mode:
+the placement (``placements.placement_for``), the operator's noise and the session's seed
+all come from it, so shared and direct mode are compared on the very same scenes with the
+very same person, and any one trial can be re-run alone (``run_trial``). Trials run in
+``workers`` processes (``spawn``: each builds its own simulator); results are collected and
+put back in order, so they do not depend on the number of workers.
+
+Besides the simulated tasks, :data:`EXTRA_STUDIES` names studies of another kind run by
+their own module (``--tasks inference``: the inference-accuracy study of issue 8 lives in
+``care_kb/evaluation/inference.py``); see :class:`ExtraStudy`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import multiprocessing
+import os
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Protocol
+
+from care_kb.errors import UserError
+
+from .operator import OperatorModel, default_operator
+from .trial import TrialResult, TrialSpec, run_trial
+
+TASKS: tuple[str, ...] = ("pour", "wipe", "drawer", "pick-place")
+"""The simulated tasks, in report order (the thesis's three, then pick-and-place)."""
+MODES: tuple[str, ...] = ("shared", "direct")
+TIME_LIMITS: dict[str, float] = {"pour": 90.0, "wipe": 120.0, "drawer": 60.0, "pick-place": 60.0}
+"""Simulated seconds a trial may take before it counts as failed (about three times what the
+default operator needs in direct mode, the slower one)."""
+DEFAULT_TRIALS = 20
+MAX_TRIALS = 1000
+"""Trials per task and mode: trial seeds are ``seed·1000 + index``."""
+EXTRA_STUDIES: dict[str, str] = {"inference": "care_kb.evaluation.inference"}
+"""Studies that are not simulated task trials, by ``--tasks`` name → the module that runs
+them (it exposes ``run(config) -> ExtraResult``)."""
+QUICK_TASKS: tuple[str, ...] = ("drawer", "pick-place")
+QUICK_TIME_LIMIT = 45.0
+EXPECTED_WALL: dict[str, float] = {"wipe": 4.0, "pour": 3.0, "pick-place": 1.5, "drawer": 1.0}
+"""Relative cost of a trial, to start the longest first (it only balances the workers)."""
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    tasks: tuple[str, ...] = TASKS
+    modes: tuple[str, ...] = MODES
+    trials: int = DEFAULT_TRIALS
+    seed: int = 0
+    operator: OperatorModel = field(default_factory=default_operator)
+    time_limits: dict[str, float] = field(default_factory=lambda: dict(TIME_LIMITS))
+    workers: int = 2
+    quick: bool = False
+
+    @property
+    def simulated_tasks(self) -> tuple[str, ...]:
+        return tuple(t for t in self.tasks if t not in EXTRA_STUDIES)
+
+    @property
+    def extra_studies(self) -> tuple[str, ...]:
+        return tuple(t for t in self.tasks if t in EXTRA_STUDIES)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "tasks": list(self.tasks),
+            "modes": list(self.modes),
+            "trials": self.trials,
+            "seed": self.seed,
+            "operator": self.operator.to_dict(),
+            "time_limits": dict(self.time_limits),
+            "workers": self.workers,
+            "quick": self.quick,
+            "trial_seeds": f"{self.seed}*1000 + index",
+        }
+
+
+def quick_config(config: StudyConfig, tasks_given: bool = False) -> StudyConfig:
+    """``--quick``: one trial each and a short time limit, of two short tasks unless the
+    tasks were named (``tasks_given``) — the test suite's study."""
+    tasks = config.tasks if tasks_given else QUICK_TASKS
+    limits = {t: min(QUICK_TIME_LIMIT, limit) for t, limit in config.time_limits.items()}
+    return replace(config, tasks=tasks, trials=1, quick=True, time_limits=limits)
+
+
+def parse_list(text: str, valid: Sequence[str], what: str) -> tuple[str, ...]:
+    """``a,b`` → ``("a", "b")``, each checked against ``valid``; duplicates dropped."""
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise UserError(f"--{what}: expected a comma-separated list of: {', '.join(valid)}")
+    bad = [t for t in items if t not in valid]
+    if bad:
+        raise UserError(
+            f"--{what}: unknown {', '.join(repr(b) for b in bad)}; expected among: {', '.join(valid)}"
+        )
+    return tuple(dict.fromkeys(items))
+
+
+def trial_seed(seed: int, index: int) -> int:
+    return seed * MAX_TRIALS + index
+
+
+def trial_specs(config: StudyConfig) -> list[TrialSpec]:
+    """Every trial of the study, in report order."""
+    if not 1 <= config.trials <= MAX_TRIALS:
+        raise UserError(f"--trials: expected 1..{MAX_TRIALS}, got {config.trials}")
+    return [
+        TrialSpec(
+            task,
+            mode,
+            i,
+            trial_seed(config.seed, i),
+            config.time_limits[task],
+            config.operator.params,
+            record_path=True,
+        )
+        for task in config.simulated_tasks
+        for mode in config.modes
+        for i in range(config.trials)
+    ]
+
+
+def _run_safely(spec: TrialSpec) -> TrialResult | tuple[TrialSpec, str]:
+    """A trial, or its spec and the error's traceback (one broken trial must not sink a study)."""
+    try:
+        return run_trial(spec)
+    except Exception:
+        return spec, traceback.format_exc()
+
+
+class TrialError(RuntimeError):
+    """A trial raised: a bug, not a failed task (failed tasks are results)."""
+
+
+Progress = Callable[[TrialResult, int, int], None]
+
+
+def run_study(config: StudyConfig, progress: Progress | None = None) -> list[TrialResult]:
+    """Run every simulated trial of ``config``; results in (task, mode, index) order."""
+    specs = trial_specs(config)
+    order = {spec.key: i for i, spec in enumerate(specs)}
+    queue = sorted(specs, key=lambda s: -EXPECTED_WALL.get(s.task, 1.0) * s.time_limit)
+    results: list[TrialResult] = []
+    errors: list[str] = []
+
+    def collect(out: TrialResult | tuple[TrialSpec, str]) -> None:
+        if isinstance(out, TrialResult):
+            results.append(out)
+            if progress is not None:
+                progress(out, len(results), len(specs))
+        else:
+            spec, tb = out
+            errors.append(f"{spec.task} {spec.mode} trial {spec.index} (seed {spec.seed}):\n{tb}")
+
+    workers = max(1, min(config.workers, len(queue)))
+    if workers == 1:
+        for spec in queue:
+            collect(_run_safely(spec))
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(workers) as pool:
+            for out in pool.imap_unordered(_run_safely, queue, chunksize=1):
+                collect(out)
+    if errors:
+        raise TrialError(f"{len(errors)} trial(s) raised:\n" + "\n".join(errors))
+    results.sort(key=lambda r: order[(r.task, r.mode, r.index)])
+    return results
+
+
+def default_workers() -> int:
+    """Two, or fewer if the machine has fewer cores."""
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+# ------------------------------------------------------------------ other studies
+@dataclass
+class ExtraResult:
+    """What a study of another kind gives back: ``rows`` join the summary (each a dict with at
+    least ``task``), ``markdown`` is its section of report.md, ``data`` goes into
+    results.json under the study's name, ``figures`` maps PNG file names to functions that
+    write them (``fn(path)``)."""
+
+    name: str
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    markdown: str = ""
+    data: dict[str, Any] = field(default_factory=dict)
+    figures: dict[str, Callable[[Any], None]] = field(default_factory=dict)
+
+
+class ExtraStudy(Protocol):
+    def __call__(self, config: StudyConfig) -> ExtraResult: ...
+
+
+def extra_runner(name: str) -> ExtraStudy:
+    """The ``run`` function of the module behind ``--tasks NAME``; a clear error if it is not
+    there yet."""
+    module_name = EXTRA_STUDIES[name]
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name == module_name:
+            raise UserError(f"--tasks {name}: the {name} study is not built yet ({module_name})") from None
+        raise
+    runner: ExtraStudy = module.run
+    return runner
+
+
+def run_extras(config: StudyConfig) -> list[ExtraResult]:
+    return [extra_runner(name)(config) for name in config.extra_studies]

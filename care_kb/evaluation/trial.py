@@ -1,0 +1,142 @@
+"""One trial of the study: placement → KB → Session → the operator runs the task → metrics.
+
+A trial is a pure function of its :class:`TrialSpec` (task, mode, trial seed, time limit,
+operator parameters): the same spec gives the same result in any process, so a study's
+results do not depend on how many workers ran it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from care_kb.control.report import StepReport
+from care_kb.control.run import run
+from care_kb.control.session import Session
+from care_kb.control.tasks import Task, task
+from care_kb.devices.scripted import OperatorParams, ScriptedOperator
+from care_kb.kb import KnowledgeBase
+
+from .operator import OperatorModel, make_operator
+from .outcomes import judge_for
+from .placements import apply, placement_for
+
+DT = 0.01
+"""Control period (s): the step of ``care_kb.control.run`` and of teleop."""
+PATH_EVERY = 10
+"""Keep every this many steps of the executed path and the commands (for the figures)."""
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    task: str
+    mode: str
+    index: int
+    seed: int
+    time_limit: float
+    operator: OperatorParams = field(default_factory=OperatorParams)
+    record_path: bool = False
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        return self.task, self.mode, self.index
+
+
+@dataclass
+class TrialResult:
+    """Every figure of one trial (``results.json`` keeps one of these per trial)."""
+
+    task: str
+    mode: str
+    index: int
+    seed: int
+    variant: str
+    placement: dict[str, Any]
+    success: bool
+    kb_success: bool
+    seconds: float
+    time_limit: float
+    path_length: float
+    effort: float
+    corrections: int
+    ik_failures: int
+    safety_holds: int
+    completed: list[str]
+    subgoals: list[dict[str, Any]]
+    judge: dict[str, Any]
+    events: dict[str, int]
+    wall_seconds: float
+    path: dict[str, list[list[float]]] | None = None
+
+    def to_dict(self, with_path: bool = True) -> dict[str, Any]:
+        out = asdict(self)
+        if not with_path:
+            out.pop("path")
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrialResult:
+        return cls(**{k: data.get(k) for k in cls.__dataclass_fields__})  # type: ignore[arg-type]
+
+
+def _world(the_task: Task, spec: TrialSpec) -> tuple[KnowledgeBase, dict[str, Any], str]:
+    placement = placement_for(spec.task, spec.seed)
+    kb = KnowledgeBase.from_scene(the_task.scene)
+    apply(kb, placement)
+    return kb, placement.to_dict(), placement.variant
+
+
+def run_trial(spec: TrialSpec) -> TrialResult:
+    """Run one trial to success or its time limit (or until the operator has nothing left)."""
+    started = time.perf_counter()
+    the_task = task(spec.task)
+    kb, placement, variant = _world(the_task, spec)
+    # The operator and the judge are built from the world before the session exists: they
+    # cannot see the controller, only the KB's scene and, during the trial, observations.
+    device = make_operator(the_task, spec.mode, kb, OperatorModel(spec.operator), spec.seed)
+    judge = judge_for(spec.task, kb)
+    judged = Task(the_task.name, the_task.scene, the_task.description, the_task.subgoals, judge)
+    command: list[list[float]] = []
+    executed: list[list[float]] = []
+    steps = 0
+
+    def record(report: StepReport) -> None:
+        nonlocal steps
+        if steps % PATH_EVERY == 0:
+            command.append([round(float(v), 4) for v in report.command[:3]])
+            executed.append([round(float(v), 4) for v in report.ee_pose[:3, 3]])
+        steps += 1
+
+    session = Session(kb, mode=spec.mode, seed=spec.seed, name=the_task.scene)
+    try:
+        summary = run(session, judged, device, seconds=spec.time_limit, dt=DT,
+                      on_step=record if spec.record_path else None)
+        kb_success = bool(the_task.success(session.world, session.sim))
+    finally:
+        session.close()
+    history = device.history if isinstance(device, ScriptedOperator) else []
+    return TrialResult(
+        task=spec.task, mode=spec.mode, index=spec.index, seed=spec.seed, variant=variant,
+        placement=placement, success=summary.success, kb_success=kb_success,
+        seconds=round(judge.done_at if summary.success and judge.done_at is not None else summary.seconds, 3),
+        time_limit=spec.time_limit,
+        path_length=round(summary.path_length, 4), effort=round(summary.effort, 4),
+        corrections=summary.corrections, ik_failures=summary.ik_failures, safety_holds=summary.safety_holds,
+        completed=list(summary.completed),
+        subgoals=[{"label": h.label, "status": h.status, "ended": round(h.ended, 2)} for h in history],
+        judge=judge.details(),
+        events=dict(sorted(summary.events.items())),
+        wall_seconds=round(time.perf_counter() - started, 2),
+        path={"executed": executed, "command": command} if spec.record_path else None,
+    )
+
+
+def path_arrays(result: TrialResult) -> tuple[np.ndarray, np.ndarray]:
+    """A trial's recorded hand positions and the operator's commands there (m/s, after the
+    safety filter): N×3 each, every :data:`PATH_EVERY` steps."""
+    if not result.path:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    return np.asarray(result.path["executed"], dtype=float), np.asarray(result.path["command"], dtype=float)

@@ -1,0 +1,109 @@
+"""``care-kb eval``: a quick study runs, writes its report, and is reproducible for a seed
+whatever the number of worker processes; bad input is refused before anything is written."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+from care_kb.cli.main import main
+from care_kb.evaluation.metrics import describe
+from care_kb.evaluation.study import QUICK_TASKS, trial_seed
+from care_kb.evaluation.trial import TrialResult, TrialSpec, run_trial
+
+PNG = b"\x89PNG\r\n\x1a\n"
+FIGURES = ("times.png", *(f"paths_{t}.png" for t in QUICK_TASKS))
+COMPARED = ("success", "kb_success", "seconds", "path_length", "effort", "corrections", "ik_failures",
+            "safety_holds", "completed", "subgoals", "judge", "variant", "placement")
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict, str]:
+    out = tmp_path_factory.mktemp("study") / "eval"
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout):
+        code = main(["eval", "--quick", "--seed", "4", "--out", str(out), "--json", "--workers", "2"])
+    assert code == 0
+    return out, json.loads((out / "results.json").read_text()), stdout.getvalue()
+
+
+def test_quick_study_writes_the_report(quick: tuple[Path, dict, str]) -> None:
+    out, results, stdout = quick
+    for name in ("report.md", "results.json", *FIGURES):
+        assert (out / name).is_file(), name
+    for name in FIGURES:
+        assert (out / name).read_bytes()[:8] == PNG
+    summary = json.loads(stdout.strip().splitlines()[-1])  # --json: the last line is the summary
+    rows = {(r["task"], r["mode"]): r for r in summary["summary"]}
+    assert set(rows) == {(t, m) for t in QUICK_TASKS for m in ("shared", "direct")}
+    for row in rows.values():
+        assert row["trials"] == 1 and 0.0 <= row["success_rate"] <= 1.0
+        for metric in ("seconds", "path_length", "effort", "corrections", "ik_failures", "safety_holds"):
+            assert set(row[metric]) >= {"n", "mean", "median", "std", "iqr"}
+    assert len(results["trials"]) == 4
+    for trial in results["trials"]:
+        assert trial["seed"] == trial_seed(4, 0)
+        assert trial["placement"]["seed"] == trial["seed"] and trial["placement"]["poses"]
+    report = (out / "report.md").read_text()
+    assert "Table 1" in report and "| Drawer opening |" in report and "![times.png](times.png)" in report
+    # the same placement in both modes
+    by_task = {}
+    for trial in results["trials"]:
+        by_task.setdefault(trial["task"], []).append(trial["placement"])
+    assert all(a == b for a, b in by_task.values())
+
+
+def test_a_trial_rerun_alone_gives_the_same_result(quick: tuple[Path, dict, str]) -> None:
+    """The study ran in 2 worker processes; the same trial in this process is identical."""
+    _, results, _ = quick
+    recorded = next(t for t in results["trials"] if t["task"] == "drawer" and t["mode"] == "direct")
+    spec = TrialSpec("drawer", "direct", 0, recorded["seed"], recorded["time_limit"])
+    again = run_trial(spec).to_dict(with_path=False)
+    for key in COMPARED:
+        assert again[key] == recorded[key], key
+    assert TrialResult.from_dict(recorded).seed == recorded["seed"]
+
+
+def test_describe_spread() -> None:
+    s = describe([1.0, 2.0, 3.0, 4.0])
+    assert (s.n, s.mean, s.median, s.min, s.max) == (4, 2.5, 2.5, 1.0, 4.0)
+    assert s.q1 == 1.75 and s.q3 == 3.25 and s.iqr == 1.5
+    assert s.std == pytest.approx(1.2910, abs=1e-4)
+    assert describe([]).mean is None and describe([]).n == 0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--tasks", "juggle"], "--tasks: unknown 'juggle'"),
+    (["--tasks", ""], "--tasks: expected"),
+    (["--modes", "manual"], "--modes: unknown 'manual'"),
+    (["--trials", "0"], "--trials: expected an integer 1..1000"),
+    (["--trials", "many"], "--trials"),
+    (["--seed", "-3"], "--seed"),
+    (["--workers", "0"], "--workers"),
+])
+def test_bad_input_is_refused_and_nothing_written(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                  args: list[str], message: str) -> None:
+    out = tmp_path / "eval"
+    assert main(["eval", "--out", str(out), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not out.exists()
+
+
+def test_bad_operator_file_and_out_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "op.toml"
+    bad.write_text("speed = 3\n")
+    out = tmp_path / "eval"
+    assert main(["eval", "--out", str(out), "--operator", str(bad)]) == 2
+    assert "unknown operator parameter" in capsys.readouterr().err
+    assert main(["eval", "--out", str(out), "--operator", str(tmp_path / "none.toml")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+    a_file = tmp_path / "file"
+    a_file.write_text("")
+    assert main(["eval", "--out", str(a_file)]) == 2
+    assert "not a directory" in capsys.readouterr().err
+    assert not out.exists() and a_file.read_text() == ""

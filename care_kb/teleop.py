@@ -1,9 +1,10 @@
 """``python -m care_kb.teleop``: teleoperate the simulated arm with shared autonomy.
 
 With no arguments and no display it runs headless: the scripted operator performs the default
-scene's task, a live status line shows time, activity, phase and top candidates, then a
-summary; exit code 0 on success, 1 on failure. ``--json`` ends with the summary as one JSON
-object on the last line.
+scene's task, a live status line shows time, activity, phase and the most probable
+candidates with their probabilities (the command-history posterior), then a summary; exit
+code 0 on success, 1 on failure. ``--json`` ends with the summary as one JSON object on the
+last line.
 """
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--world", type=Path, help="a world file (Turtle)")
     parser.add_argument("--mode", default="shared", help="shared (default) or direct")
     parser.add_argument("--input", default="auto", help="auto|keyboard|spacemouse|lsl|scripted|replay:FILE")
-    parser.add_argument("--task", help=f"one of {', '.join(TASKS)} (default: the scene's; alone, it picks its own scene)")
+    parser.add_argument("--task", help=f"one of {', '.join(TASKS)} "
+                        "(default: the scene's; alone, it picks its own scene)")
     parser.add_argument("--dof", default=None, help="xyz (default: rotations off) or xyzrpy")
     parser.add_argument("--gui", action="store_true", help="show the PyBullet GUI")
     parser.add_argument("--seconds", type=float, default=120.0, help="time limit (simulated seconds)")
@@ -72,6 +74,14 @@ def _validate(args: argparse.Namespace) -> tuple[str, str]:
 DEFAULT_SPECS = tuple(s.split(":", 1)[0] for s in DEVICE_SPECS)
 
 
+def status_top(report: StepReport, n: int = 2) -> str:
+    """The status line's inference part: the posterior's top candidates with their
+    probabilities (shared mode), else the nearest candidates with their distances."""
+    if report.posterior:
+        return ", ".join(f"{c.action} {c.probability:.2f}" for c in report.posterior[:n])
+    return ", ".join(f"{c.action} {c.distance:.2f}m" for c in report.candidates[:n])
+
+
 def _status(stream: IO[str]) -> object:
     last = [-1.0]
 
@@ -79,9 +89,8 @@ def _status(stream: IO[str]) -> object:
         if report.t - last[0] < 0.25:
             return
         last[0] = report.t
-        top = ", ".join(f"{c.action} {c.distance:.2f}m" for c in report.candidates[:2])
         line = (f"\r t={report.t:6.2f}s  {report.activity or '-':<36.36} "
-                f"phase {report.phase} {report.phase_label:<9.9} | {top:<60.60}")
+                f"phase {report.phase} {report.phase_label:<9.9} | {status_top(report):<64.64}")
         stream.write(line)
         stream.flush()
 

@@ -1,8 +1,9 @@
 """The per-step shared-autonomy pipeline (DESIGN.md, "One control step").
 
     twist u → safety (reject, deadman, velocity, acceleration) → e' = e ⊕ u·dt
-      → intention inference (graph query, ranking) → activity runner (phases, constraints)
-      → e'' → safety on e'' (velocity, acceleration, workspace) → IK (warm start) → simulator
+      → intention inference (graph query, ranking, command-history posterior, arbitration)
+      → activity runner (phases, constraints) → e'' blended with e' by the confidence
+      → safety on e'' (velocity, acceleration, workspace) → IK (warm start) → simulator
       → skills (bind / release) → activity done → PDDL effects → KB → graph edges flip
 
 Direct mode (the thesis's comparison baseline) skips inference and constraints: the command
@@ -22,12 +23,14 @@ from care_kb.activity import activity_for
 from care_kb.activity.args import bind_parameters
 from care_kb.activity.context import ActivityContext
 from care_kb.activity.executor import ActivityRunner, StepResult
+from care_kb.control.arbitration import Arbiter, ArbitrationParams, blend
 from care_kb.control.candidates import CandidateCache
-from care_kb.control.report import CandidateReport, StepReport
+from care_kb.control.report import CandidateReport, IntentionReport, StepReport
 from care_kb.control.safety import SafetyFilter, SafetyLimits, clamp_joint_step, frame_twist
 from care_kb.control.worldview import SimWorldView
 from care_kb.geometry import apply_twist
-from care_kb.inference import Candidate, IntentionEngine
+from care_kb.inference import Belief, Candidate, IntentionEngine, Motion, PosteriorParams
+from care_kb.inference.posterior import key_of
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.robot import Kinematics
 from care_kb.sim.executor import Executor
@@ -45,11 +48,9 @@ squares tracks with a small residual, as a Cartesian controller would, instead o
 MAX_JOINT_STEP = 0.05
 """Largest joint motion (rad) in one step: the IK never jumps across the workspace."""
 TOP_CANDIDATES = 3
+"""How many ranked candidates (and posterior entries) a step report carries."""
 REENGAGE_DISTANCE = 0.03
 """After an activity completes, the hand moves this far (m) before another one may engage."""
-CANDIDATES_TRIED = 4
-"""How many of the nearest candidates may engage in one step (the rest are too far anyway)."""
-"""How many ranked candidates a step report carries."""
 DIRECT_GRASP_REACH = 0.04
 """Direct mode: the grip closes on an object whose grasp frame is this close to the hand (m)."""
 
@@ -73,6 +74,8 @@ class Controller:
         *,
         mode: str = "shared",
         limits: SafetyLimits | None = None,
+        posterior: PosteriorParams | None = None,
+        arbitration: ArbitrationParams | None = None,
     ) -> None:
         if mode not in ("shared", "direct"):
             raise ValueError(f"mode must be 'shared' or 'direct', got {mode!r}")
@@ -93,6 +96,10 @@ class Controller:
         self.ee = self.kin.fk(self.q)
         self.t = 0.0
         self.active: _Active | None = None
+        self.posterior = engine.posterior(posterior)
+        self.arbiter = Arbiter(arbitration)
+        self.belief = Belief()
+        self.assistance = 0.0
         self._runners: dict[GroundAction, _Active] = {}
         self._rest_point: Array | None = None
         self._last_read_back = 0.0
@@ -111,17 +118,18 @@ class Controller:
         commanded = apply_twist(self.ee, u, dt)
         candidates: list[Candidate] = []
         result: StepResult | None = None
+        self.assistance = 0.0
         t1 = t2 = clock()
         if self.command_filter.holding:
             target = self.ee  # deadman or rejected command: hold everything
         elif self.mode == "shared":
             with self.view.step_cache():  # nothing moves the simulator until the IK below
-                candidates = self._choose(events)
+                candidates = self._choose(events, commanded, dt)
                 t2 = clock()
                 target = commanded
                 if self.active is not None:
                     result = self.active.runner.step(commanded, self.ee)
-                    target = result.frame
+                    target = self._blend(commanded, result)
         else:
             target = commanded
         t3 = clock()
@@ -145,42 +153,71 @@ class Controller:
                         "total": t6 - t0}
         return self._report(u, commanded, candidates, result, events)
 
-    def _choose(self, events: list[dict[str, Any]]) -> list[Candidate]:
-        """Infer the activity while none is engaged (thesis 4.1, 4.3).
+    def _choose(self, events: list[dict[str, Any]], commanded: Array, dt: float) -> list[Candidate]:
+        """Infer the activity (thesis 4.1, 4.3, 6.2.2): which candidate the assistance serves.
 
-        The candidates are ranked by the distance to their focus; the active activity is the
-        nearest one whose first phase is entered (its phase-shift test passes), so a bottle
-        carried over the desk is not taken for "place it" while the user heads for the bowl.
-        An engaged activity stays until it completes or its own phase shifts cancel it (the
-        user moved away) — even if its symbolic candidate drops out meanwhile (a geometric
-        precondition evaluated for the hand's current pose). Right after an activity that
-        leaves the hand empty completes, none engages until the hand has moved
-        :data:`REENGAGE_DISTANCE` away: the hand that just let go of the bottle, still at its
-        grasp, must not take it again. (After a grasp the next activity — pull the drawer,
-        carry the bottle — engages at once.) The ranking comes from a
-        :class:`~care_kb.control.candidates.CandidateCache`: the engine's, recomputed only when
-        the KB or the reference point changed.
+        The feasible candidates come from the graph, ranked by the distance to their focus
+        (a :class:`~care_kb.control.candidates.CandidateCache`: recomputed only when the KB or
+        the reference point changed). The posterior over them is updated with this step's
+        commanded motion (:mod:`care_kb.inference.posterior`), and the arbiter selects its top
+        candidate with hysteresis (:mod:`care_kb.control.arbitration`); the selected activity
+        becomes active and engages when its own first phase test passes — so a bottle carried
+        over the desk toward the bowl is not taken for "place it", and the inference does not
+        flicker between two cups.
+
+        An engaged activity stays until it completes or cancels — by its own phase shifts (the
+        user moved away), or, while still in its first phase and unlatched, when the arbiter's
+        selection moves off it (the posterior turned to another candidate or away from it). Past
+        its first phase it stays even
+        if its candidate drops out of the feasible set meanwhile (a geometric precondition
+        evaluated for the hand's current pose). Right after an activity that leaves the hand
+        empty completes, none engages until the hand has moved :data:`REENGAGE_DISTANCE` away:
+        the hand that just let go of the bottle, still at its grasp, must not take it again.
         """
         candidates = self.ranking.candidates(self.ee[:3, 3])
-        if self.active is not None and self.active.runner.phase > 0:
-            return candidates
+        held = self.sim.bound
+        motion = Motion(self.ee, commanded, held, self.view.pose(held) if held is not None else None)
+        belief = self.belief = self.posterior.update(candidates, motion, dt)
+        selected = self.arbiter.update(belief)
+        active = self.active
+        if active is not None and active.runner.phase > 0:
+            runner = active.runner
+            turned_away = (runner.phase == 1 and not runner.latched and not runner.pending
+                           and any(key_of(c.action) == key_of(active.action) for c in candidates)
+                           and (selected is None or key_of(selected) != key_of(active.action)))
+            if not turned_away:
+                self.arbiter.keep(active.action)
+                return candidates
+            events.append({"kind": "activity_cancelled", "t": self.t, "action": str(active.action),
+                           "reason": "posterior"})
+            self._runners.pop(active.action, None)
+            self.active = None
         if self._rest_point is not None:
             if float(np.linalg.norm(self.ee[:3, 3] - self._rest_point)) < REENGAGE_DISTANCE:
                 self.active = None
                 return candidates
             self._rest_point = None
-        chosen: _Active | None = None
-        for candidate in candidates[:CANDIDATES_TRIED]:
-            active = self._runner_for(candidate.action)
-            if active.runner.ready():
-                chosen = active
-                break
-        if chosen is None and candidates:
-            chosen = self._runner_for(candidates[0].action)
+        chosen = self._runner_for(selected) if selected is not None else None
         if chosen is not None and (self.active is None or chosen.action != self.active.action):
-            events.append({"kind": "candidate", "t": self.t, "action": str(chosen.action)})
+            events.append({"kind": "candidate", "t": self.t, "action": str(chosen.action),
+                           "p": round(belief.probability(chosen.action), 4)})
         self.active = chosen
         return candidates
+
+    def _blend(self, commanded: Array, result: StepResult) -> Array:
+        """The activity's frame blended into the user's by the confidence (arbitration): only in
+        an unlatched first phase that holds no motion for a skill; full strength otherwise."""
+        assert self.active is not None
+        runner = self.active.runner
+        if result.phase == 0:
+            return result.frame
+        alpha = 1.0
+        if result.phase == 1 and not runner.latched and not result.skills and not runner.pending:
+            p = self.belief.probability(self.active.action)
+            if p > 0.0:  # an engaged candidate gone from the feasible set keeps full strength
+                alpha = self.arbiter.strength(p)
+        self.assistance = alpha
+        return blend(commanded, result.frame, alpha) if alpha < 1.0 else result.frame
 
     def _runner_for(self, action: GroundAction) -> _Active:
         active = self._runners.get(action)
@@ -201,8 +238,8 @@ class Controller:
         return frame
 
     def _move_to(self, target: Array, events: list[dict[str, Any]]) -> None:
-        if np.allclose(target, self.ee, atol=1e-12):
-            return
+        if bool((np.abs(target - self.ee) <= 1e-12 + 1e-5 * np.abs(self.ee)).all()):
+            return  # np.allclose(target, ee, atol=1e-12) for finite frames, without its overhead
         result = self.kin.ik(target, seed=self.q, restarts=False)
         close_enough = (result.position_error <= IK_ACCEPT_POSITION
                         and result.rotation_error <= IK_ACCEPT_ROTATION)
@@ -241,6 +278,7 @@ class Controller:
             events.append({"kind": "activity_done", "t": self.t, "action": str(action)})
             self.active = None
             self._runners.clear()  # the world changed: the candidates are new
+            self.arbiter.reset()
             if self.sim.bound is None:  # the hand just let go: do not take it again at once
                 self._rest_point = self.ee[:3, 3].copy()
         elif result.cancelled:
@@ -303,6 +341,9 @@ class Controller:
                              for c in candidates[:TOP_CANDIDATES]),
             events=tuple(events),
             held=self.sim.bound,
+            posterior=tuple(IntentionReport(str(a), p) for a, p in self.belief.items(TOP_CANDIDATES))
+            if self.mode == "shared" else (),
+            assistance=self.assistance,
         )
 
 

@@ -23,12 +23,24 @@ class CandidateReport:
     distance: float
 
 
+@dataclass(frozen=True)
+class IntentionReport:
+    """One candidate of the command-history posterior and its probability."""
+
+    action: str
+    probability: float
+
+
 @dataclass(frozen=True, eq=False)
 class StepReport:
     """One step: the hand's pose and joints, the active activity, its phase, the candidates.
 
     ``commanded`` is the user's frame ``e ⊕ u·dt`` after the safety filter, ``ee_pose`` the
     frame executed (after constraints, safety and IK). ``events`` are dicts with a ``kind``.
+    ``candidates`` are the nearest feasible actions (the thesis's closest-object ranking),
+    ``posterior`` the most probable ones under the command history
+    (:mod:`care_kb.inference.posterior`), ``assistance`` the strength ``α`` (0–1) with which the
+    active activity's constraints were blended into the command this step (0: none).
     """
 
     t: float
@@ -44,6 +56,8 @@ class StepReport:
     candidates: tuple[CandidateReport, ...] = ()
     events: tuple[dict[str, Any], ...] = ()
     held: str | None = None
+    posterior: tuple[IntentionReport, ...] = ()
+    assistance: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-serialisable dict (one line of a ``--log`` file)."""
@@ -60,5 +74,7 @@ class StepReport:
             "phase_label": self.phase_label,
             "held": self.held,
             "candidates": [{"action": c.action, "distance": round(c.distance, 4)} for c in self.candidates],
+            "posterior": [{"action": c.action, "p": round(c.probability, 4)} for c in self.posterior],
+            "assistance": round(self.assistance, 4),
             "events": list(self.events),
         }

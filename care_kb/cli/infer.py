@@ -7,6 +7,13 @@ stand-in end effector 0.4 m in front of and 0.3 m above the manipulator's base (
 not know where the end effector is). Geometric preconditions use the distance-based default
 (a pouring frame / the handle's open position within 1 m of the base).
 
+``care-kb infer --history LOG.jsonl [--world PATH] [--json]`` replays a command history (a
+teleop ``--log`` file: one JSON line per step) into the command-history posterior
+(:mod:`care_kb.inference.posterior`) and prints it: the final probabilities of the feasible
+candidates, and which one the posterior named first, for how long
+(:mod:`care_kb.inference.history`). The world is the one the history started in (``--world``;
+replayed in memory, the file is not changed).
+
 ``care-kb graph [--world PATH] [--format json|dot]`` prints the intention graph: its nodes,
 and its edges in the enabled / disabled tables keyed by condition (thesis Snippet 4), or
 Graphviz dot (thesis Fig. 16: enabled green, disabled red dashed, geometric dotted).
@@ -27,6 +34,7 @@ from care_kb.cli.worldopt import World, add_world, open_world
 from care_kb.errors import UserError
 from care_kb.inference.engine import IntentionEngine
 from care_kb.inference.export import graph_dot, graph_json
+from care_kb.inference.history import read_history, replay
 from care_kb.inference.ranking import DEFAULT_EE_OFFSET
 
 FORMATS = ("json", "dot")
@@ -50,6 +58,11 @@ def register(subparsers: Any) -> None:
         "--within",
         metavar="METRES",
         help="search only from objects within this distance of the manipulator's base",
+    )
+    p.add_argument(
+        "--history",
+        metavar="LOG.jsonl",
+        help="replay a command history (a teleop --log file) into the posterior and print it",
     )
     add_json(p)
     p.set_defaults(func=run_infer)
@@ -96,6 +109,8 @@ def parse_within(text: str | None) -> float | None:
 
 
 def run_infer(args: argparse.Namespace) -> int:
+    if args.history is not None:
+        return run_history(args)
     ee = parse_ee(args.ee)
     within = parse_within(args.within)
     world = _load(args)
@@ -137,4 +152,48 @@ def run_graph(args: argparse.Namespace) -> int:
             print_json(graph_json(engine.graph))
         else:
             sys.stdout.write(graph_dot(engine.graph))
+    return 0
+
+
+def run_history(args: argparse.Namespace) -> int:
+    """``care-kb infer --history LOG.jsonl``: the posterior after replaying the history."""
+    for option in ("ee", "within"):
+        if getattr(args, option) is not None:
+            raise UserError(f"--{option} does not apply with --history (the history says where the hand was)")
+    rows = list(read_history(args.history))  # malformed lines are refused before anything runs
+    if not rows:
+        raise UserError(f"--history {args.history}: no steps in it")
+    world = _load(args)
+    result = replay(world.kb, rows)
+    if args.json:
+        print_json(
+            {
+                "world": world.label,
+                "history": str(args.history),
+                "steps": result.steps,
+                "seconds": round(result.seconds, 4),
+                "posterior": [dict(rank=i + 1, action=str(a), p=round(p, 6))
+                              for i, (a, p) in enumerate(result.belief.items())],
+                "top": [span.as_dict() for span in result.spans],
+                "completed": result.completed,
+                "unknown_actions": result.skipped,
+            }
+        )
+        return 0
+    print(f"replayed {result.steps} steps ({result.seconds:.2f} s) of {args.history} in {world.label}")
+    if result.completed:
+        print("completed: " + ", ".join(result.completed))
+    if result.skipped:
+        print("not in this world (effects skipped): " + ", ".join(result.skipped))
+    items = result.belief.items()
+    if not items:
+        print("no feasible action at the end")
+    else:
+        width = max(len(str(a)) for a, _ in items)
+        print(f"{'rank':>4}  {'p':>6}  action")
+        for i, (a, p) in enumerate(items, 1):
+            print(f"{i:>4}  {p:>6.3f}  {a!s:<{width}}")
+    print("top candidate over time:")
+    for span in result.spans:
+        print(f"  {span.start:7.2f} – {span.end:7.2f} s  {span.action}  (peak {span.peak:.2f})")
     return 0

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -33,7 +33,7 @@ from rdflib import RDFS
 from care_kb.activity.context import ROBOT_FRAMES, ActivityContext
 from care_kb.activity.model import Activity, Constraint
 from care_kb.errors import UserError
-from care_kb.geometry import roi_distance_point, translation
+from care_kb.geometry import RoiGeometry, translation
 from care_kb.kb import CARE
 from care_kb.kb.objects import Grasp
 from care_kb.symbolic.domain import domain
@@ -156,16 +156,33 @@ class GraspSetArg:
         return [g.frame for g in self.grasps]
 
 
+def _roi_geometry(local: Array, T: Array, cache: dict[str, Any]) -> RoiGeometry:
+    """The ROI ``local`` (object frame) in the world for the owner at ``T``, as a
+    :class:`RoiGeometry`; ``cache`` keeps the last one, keyed by ``T`` bit for bit (a surface
+    at rest is asked about every control step)."""
+    key = T.tobytes()
+    if cache.get("key") != key:
+        cache["geometry"] = RoiGeometry((T[:3, :3] @ local.T).T + T[:3, 3])
+        cache["key"] = key
+    geometry: RoiGeometry = cache["geometry"]
+    return geometry
+
+
 @dataclass(frozen=True, eq=False)
 class RoiArg:
     """The owner's region of interest: p1, p2, p3 in the object frame (one a row)."""
 
     owner: str
     local: Array
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def world(self, ctx: ActivityContext) -> Array:
         T = ctx.pose(self.owner)
         return np.asarray((T[:3, :3] @ self.local.T).T + T[:3, 3], dtype=float)
+
+    def geometry(self, ctx: ActivityContext) -> RoiGeometry:
+        """The world ROI's frame (cached while the owner keeps its pose)."""
+        return _roi_geometry(self.local, ctx.pose(self.owner), self._cache)
 
 
 @dataclass(frozen=True, eq=False)
@@ -193,13 +210,13 @@ class DistancePointArg:
     kind: str
     offset: Array | None = None
     roi: Array | None = None
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def point(self, ctx: ActivityContext, query: Array | None = None) -> Array:
         T = ctx.pose(self.owner)
         if self.kind == "roi" and self.roi is not None:
-            world_roi = (T[:3, :3] @ self.roi.T).T + T[:3, 3]
             q = T[:3, 3] if query is None else query
-            return roi_distance_point(world_roi, q)
+            return _roi_geometry(self.roi, T, self._cache).distance_point(q)
         if self.offset is not None:
             return np.asarray(T[:3, :3] @ self.offset + T[:3, 3], dtype=float)
         return T[:3, 3].copy()

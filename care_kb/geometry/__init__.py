@@ -9,6 +9,7 @@ points). Every public name is re-exported here: ``from care_kb.geometry import X
 from ._util import EPS, Array, perpendicular
 from .grasp import (
     GRASP_ROTATION_WEIGHT,
+    SymmetricGrasp,
     closest_grasp,
     finger_distances,
     fixture_step,
@@ -52,6 +53,7 @@ from .se3 import (
     yaw_of,
 )
 from .surface import (
+    RoiGeometry,
     correct_roi,
     roi_contains,
     roi_coordinates,
@@ -65,6 +67,8 @@ __all__ = [
     "GRASP_ROTATION_WEIGHT",
     "WORLD_UP",
     "Array",
+    "RoiGeometry",
+    "SymmetricGrasp",
     "apply_twist",
     "axis_angle_pose",
     "closest_grasp",

@@ -48,7 +48,7 @@ def closest_grasp(
     E = pose(ee_pose, "ee_pose")
     if len(grasps) == 0:
         raise ValueError("closest_grasp: the graspset is empty")
-    best_i, best_cost, best_T = -1, math.inf, np.eye(4)
+    best_i, best_cost, best_T = -1, math.inf, None
     e = E[:3, 3].tolist()
     for i, g in enumerate(grasps):
         G = F @ pose(g, f"grasps[{i}]")
@@ -56,7 +56,7 @@ def closest_grasp(
         cost = travel + rotation_weight * rotation_angle(G, E)
         if cost < best_cost:
             best_i, best_cost, best_T = i, cost, G
-    return best_i, best_T
+    return best_i, np.eye(4) if best_T is None else best_T
 
 
 def orient_like(ee_pose: npt.ArrayLike, frame: npt.ArrayLike) -> Array:

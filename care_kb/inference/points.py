@@ -18,6 +18,7 @@ the sync layer on the KB's change events), so ranking and reach tests touch no R
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -25,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 from rdflib import URIRef
 
-from care_kb.geometry import pose_from_xyz_quat, roi_distance_point
+from care_kb.geometry import RoiGeometry, pose_from_xyz_quat
 from care_kb.kb import CARE, WORLD, KnowledgeBase
 
 Array = npt.NDArray[np.float64]
@@ -115,7 +116,7 @@ class DistancePoints:
         self._specs: dict[str, PointSpec] = {}
         self._class_specs: dict[URIRef, PointSpec] = {}
         self._poses: dict[str, Array | None] = {}
-        self._world: dict[str, Array | None] = {}  # world point, or world ROI points
+        self._world: dict[str, Array | RoiGeometry | None] = {}  # world point, or world ROI
 
     def learn(self, names: Iterable[str]) -> None:
         """Read the rules and poses of these objects now (at creation / when added)."""
@@ -187,17 +188,17 @@ class DistancePoints:
         T = self.pose(name)
         return None if T is None else T[:3, 3]
 
-    def _world_data(self, name: str) -> Array | None:
+    def _world_data(self, name: str) -> Array | RoiGeometry | None:
         if name in self._world:
             return self._world[name]
         spec = self.spec(name)
         T = self.pose(name)
-        data: Array | None
+        data: Array | RoiGeometry | None
         if T is None:
             data = None
         elif spec.kind == "roi":
             assert spec.roi is not None
-            data = spec.roi @ T[:3, :3].T + T[:3, 3]
+            data = RoiGeometry(spec.roi @ T[:3, :3].T + T[:3, 3])
         elif spec.local is not None:
             data = T[:3, :3] @ spec.local + T[:3, 3]
         else:
@@ -210,12 +211,16 @@ class DistancePoints:
         data = self._world_data(name)
         if data is None:
             return None
-        if data.ndim == 2:
-            return roi_distance_point(data, np.asarray(query, dtype=float))
+        if isinstance(data, RoiGeometry):
+            return data.distance_point(np.asarray(query, dtype=float))
         return data
 
     def distance(self, name: str, query: npt.ArrayLike) -> float:
         """Distance from ``query`` to the object's distance point (inf if it has no pose)."""
         q = np.asarray(query, dtype=float)
         p = self.point(name, q)
-        return float("inf") if p is None else float(np.linalg.norm(q - p))
+        if p is None:
+            return float("inf")
+        (x, y, z), (a, b, c) = q.tolist(), p.tolist()
+        dx, dy, dz = x - a, y - b, z - c
+        return math.sqrt(dx * dx + dy * dy + dz * dz)  # np.linalg.norm's arithmetic, cheaper

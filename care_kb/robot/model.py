@@ -8,6 +8,7 @@ Pinocchio keeps ``Model`` apart from ``Data``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -127,6 +128,12 @@ class RobotModel:
     """Where each arm joint sits in the full model's q (Pinocchio orders joints itself)."""
     finger_idx_q: np.ndarray = field(repr=False)
     """Where (thumb, forefinger) sit in the full model's q."""
+    _bounds: tuple[tuple[float, float], ...] = field(init=False, repr=False, compare=False)
+    """``(lower − 1e-12, upper + 1e-12)`` per joint as floats, for :meth:`check_q`'s fast path."""
+
+    def __post_init__(self) -> None:
+        pairs = zip(self.lower.tolist(), self.upper.tolist(), strict=True)
+        object.__setattr__(self, "_bounds", tuple((lo - 1e-12, hi + 1e-12) for lo, hi in pairs))
 
     @property
     def nq(self) -> int:
@@ -155,6 +162,14 @@ class RobotModel:
         arr = np.asarray(q, dtype=float).reshape(-1)
         if arr.shape != (self.nq,):
             raise ValueError(f"expected {self.nq} joint values, got {arr.size}")
+        # The common case first, on plain floats (this runs several times per control step);
+        # NaN fails every comparison, so a bad value always reaches the loop that names it.
+        values = arr.tolist()
+        if limits:
+            if all(lo <= v <= hi for v, (lo, hi) in zip(values, self._bounds, strict=True)):
+                return arr
+        elif all(map(math.isfinite, values)):
+            return arr
         for name, v, lo, hi in zip(self.joint_names, arr, self.lower, self.upper, strict=True):
             if not np.isfinite(v):
                 raise ValueError(f"joint {name} = {v} is not a finite number")

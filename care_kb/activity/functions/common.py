@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -11,7 +12,7 @@ import numpy as np
 from care_kb.activity.args import DistancePointArg, GraspSetArg, ObjectArg, as_point
 from care_kb.activity.context import ActivityContext
 from care_kb.activity.registry import REGISTRY
-from care_kb.geometry import closest_grasp, finger_distances, invert, symmetric_grasp
+from care_kb.geometry import SymmetricGrasp, closest_grasp, finger_distances, invert
 
 Array = np.ndarray
 Finished = Callable[[ActivityContext, Sequence[Any], Array], bool]
@@ -57,8 +58,27 @@ def target_grasp(
     axis = grasps.axis if axis is None else axis
     if axis is None:
         return closest_grasp(object_pose, grasps.frames, ee)
-    turned = [symmetric_grasp(object_pose, g, ee, axis) for g in grasps.frames]
-    return closest_grasp(np.eye(4), turned, ee)
+    turned = [s.toward(ee) for s in _prepared(object_pose, grasps, axis)]
+    return closest_grasp(_IDENTITY, turned, ee)
+
+
+_IDENTITY = np.eye(4)
+_IDENTITY.flags.writeable = False
+_PREPARED: weakref.WeakKeyDictionary[GraspSetArg, tuple[bytes, list[SymmetricGrasp]]] = (
+    weakref.WeakKeyDictionary()
+)
+"""Per grasp set, its grasps prepared for the last object pose and axis it was asked about
+(several tests and constraints ask each step, and an object at rest keeps its pose). The key
+is that pose and axis compared bit for bit: any motion prepares them again."""
+
+
+def _prepared(object_pose: Array, grasps: GraspSetArg, axis: Any) -> list[SymmetricGrasp]:
+    key = np.asarray(object_pose, dtype=float).tobytes() + np.asarray(axis, dtype=float).tobytes()
+    entry = _PREPARED.get(grasps)
+    if entry is None or entry[0] != key:
+        entry = (key, [SymmetricGrasp(object_pose, g, axis) for g in grasps.frames])
+        _PREPARED[grasps] = entry
+    return entry[1]
 
 
 # --------------------------------------------------------------- phase shifts

@@ -11,7 +11,7 @@ from care_kb.activity.args import FrameArg, RoiArg
 from care_kb.activity.context import ActivityContext
 from care_kb.activity.registry import REGISTRY
 from care_kb.geometry import correct_roi as correct_roi_geometry
-from care_kb.geometry import invert, roi_frame, signed_distance_to_plane
+from care_kb.geometry import invert, signed_distance_to_plane
 
 Array = np.ndarray
 
@@ -40,11 +40,11 @@ def correct_roi(ctx: ActivityContext, args: Sequence[Any], commanded: Array, cur
     T_now = tool.world(ctx)
     X = invert(current) @ T_now  # the toolframe in the hand frame (held: constant)
     T_cmd = commanded @ X
-    points = roi.world(ctx)
-    p1, _u, _v, n = roi_frame(points)
-    side = signed_distance_to_plane(current[:3, 3], p1, n)
+    surface = roi.geometry(ctx)
+    n = surface.normal
+    side = signed_distance_to_plane(current[:3, 3], surface.p1, n)
     away = n if side >= 0.0 else -n
     if breaks_contact(T_cmd[:3, 3] - T_now[:3, 3], away):
         return np.array(commanded, dtype=float)
-    T_new = correct_roi_geometry(T_now, T_cmd, points)
+    T_new = correct_roi_geometry(T_now, T_cmd, surface)
     return np.asarray(T_new @ invert(X), dtype=float)

@@ -54,6 +54,7 @@ def _name(node: Any) -> str | None:
 def moved_objects(kb: KnowledgeBase, change: Change) -> set[str]:
     """Objects whose pose the change replaced or edited."""
     moved: set[str] = set()
+    nodes: set[BNode] = set()  # pose nodes edited in place: each looked up once
     for triples in (change.added, change.removed):
         for s, p, _ in triples:
             if p == CARE.pose:
@@ -61,10 +62,12 @@ def moved_objects(kb: KnowledgeBase, change: Change) -> set[str]:
                 if name is not None:
                     moved.add(name)
             elif p in _POSE_VALUES and isinstance(s, BNode):
-                for owner in kb.graph.subjects(CARE.pose, s):
-                    name = _name(owner)
-                    if name is not None:
-                        moved.add(name)
+                nodes.add(s)
+    for node in nodes:
+        for owner in kb.graph.subjects(CARE.pose, node):
+            name = _name(owner)
+            if name is not None:
+                moved.add(name)
     return moved
 
 

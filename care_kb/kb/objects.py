@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from rdflib import RDF, RDFS, BNode, Graph, Literal, URIRef
+from rdflib import RDF, RDFS, XSD, BNode, Graph, Literal, URIRef
 
 from care_kb.errors import UserError
 from care_kb.geometry.se3 import pose_from_xyz_quat, pose_to_xyz_quat
@@ -53,13 +53,46 @@ def read_vector(graph: Graph, node: Any) -> Array:
     return np.array([float(graph.value(node, p) or 0.0) for p in (CARE.x, CARE.y, CARE.z)])
 
 
-def pose_triples(node: BNode, T: Array) -> list[tuple[Any, Any, Any]]:
+_POSE_VALUES = (CARE.x, CARE.y, CARE.z, CARE.qx, CARE.qy, CARE.qz, CARE.qw)
+_POSE_VALUE_SET = frozenset(_POSE_VALUES)
+
+
+def pose_values(T: Array) -> list[float]:
+    """``x y z qx qy qz qw`` of a pose as the KB stores them (rounded to 1e-9)."""
     p, q = pose_to_xyz_quat(T)
-    values = [*p, *q]
-    props = (CARE.x, CARE.y, CARE.z, CARE.qx, CARE.qy, CARE.qz, CARE.qw)
+    return [round(float(v), 9) for v in (*p, *q)]
+
+
+def pose_triples(node: BNode, T: Array) -> list[tuple[Any, Any, Any]]:
     triples: list[tuple[Any, Any, Any]] = [(node, RDF.type, CARE.Pose)]
-    triples += [(node, prop, Literal(round(float(v), 9))) for prop, v in zip(props, values, strict=True)]
+    triples += [(node, prop, Literal(v)) for prop, v in zip(_POSE_VALUES, pose_values(T), strict=True)]
     return triples
+
+
+def _rewrite_pose(graph: Graph, subject: Any, values: list[float]) -> bool:
+    """Change the literals of ``subject``'s pose node in place to ``values`` (only those that
+    differ); False, changing nothing, unless the node is a blank node of this subject alone
+    holding exactly a type and the seven values (anything else is replaced whole)."""
+    nodes = list(graph.objects(subject, CARE.pose))
+    if len(nodes) != 1 or not isinstance(nodes[0], BNode):
+        return False
+    node = nodes[0]
+    old: dict[Any, Any] = {}
+    for p, o in graph.predicate_objects(node):
+        if p in old or (p != RDF.type and p not in _POSE_VALUE_SET):
+            return False
+        old[p] = o
+    if len(old) != 8 or old[RDF.type] != CARE.Pose:
+        return False
+    if any(s != subject for s in graph.subjects(CARE.pose, node)):  # shared: replace it
+        return False
+    for prop, v in zip(_POSE_VALUES, values, strict=True):
+        o = old[prop]  # equal to Literal(v) (an xsd:double spelt repr(v)) is common: keep it
+        if not (isinstance(o, Literal) and o.datatype == XSD.double and o.language is None
+                and str.__eq__(o, repr(v))):
+            graph.remove((node, prop, o))
+            graph.add((node, prop, Literal(v)))
+    return True
 
 
 def add_pose(graph: Graph, subject: Any, T: Array) -> BNode:
@@ -71,22 +104,55 @@ def add_pose(graph: Graph, subject: Any, T: Array) -> BNode:
     return node
 
 
+POSE_PROPERTIES = frozenset({CARE.pose, CARE.x, CARE.y, CARE.z, CARE.qx, CARE.qy, CARE.qz, CARE.qw})
+"""What a pose write (:meth:`ObjectAccess.set_poses`) touches, besides the pose node's type."""
+
+
+def _pose_triple(triple: tuple[Any, Any, Any]) -> bool:
+    s, p, o = triple
+    return p in POSE_PROPERTIES or (p == RDF.type and o == CARE.Pose and isinstance(s, BNode))
+
+
 class ObjectAccess:
     """Reads (and pose writes) on world instances; mixed into the KnowledgeBase."""
+
+    _depth = 0  # the KnowledgeBase's transaction depth: inside one, caches are not used
 
     def __init__(self, graph: Graph) -> None:
         self.graph = graph
         self._chains: dict[URIRef, tuple[URIRef, ...]] = {}
         self._poses: dict[str, Array] = {}
         self._instances: dict[URIRef | None, tuple[str, ...]] = {}
+        self._named: frozenset[str] | None = None  # names with an rdf:type (``iri``)
+        self._classes: dict[str, URIRef] = {}
+        self._values: dict[tuple[str, URIRef], tuple[Any, ...]] = {}
 
     def transaction(self, validate: bool = True) -> Any:  # provided by KnowledgeBase
         raise NotImplementedError
 
     def _invalidate_caches(self, change: Change | None) -> None:
-        if change is None or any(t[1] in (RDFS.subClassOf, RDF.type) for t in change.added | change.removed):
+        """Drop what a committed change (None: a rollback) may have made stale.
+
+        Class chains follow the subclass axioms; instance lists, names and classes also the
+        types of named subjects — not the ``care:Pose`` type of a pose's blank node, so the
+        simulator's pose writes (ten a second) keep them; attribute values follow every change
+        but a pose write (:data:`POSE_PROPERTIES` are never cached); poses follow every change.
+        """
+        if change is None:
+            subclass = typed = other = True
+        else:
+            triples = change.added | change.removed
+            subclass = any(p == RDFS.subClassOf for _, p, _ in triples)
+            typed = subclass or any(p == RDF.type and isinstance(s, URIRef) for s, p, _ in triples)
+            other = typed or not all(_pose_triple(t) for t in triples)
+        if subclass:
             self._chains.clear()
+        if typed:
             self._instances.clear()
+            self._named = None
+            self._classes.clear()
+        if other:
+            self._values.clear()
         self._poses.clear()
 
     # ----------------------------------------------------------------- classes
@@ -121,7 +187,15 @@ class ObjectAccess:
     # --------------------------------------------------------------- instances
     def iri(self, name: str) -> URIRef:
         iri = WORLD[name]
-        if (iri, RDF.type, None) not in self.graph:
+        if self._depth:  # uncommitted changes: read the graph
+            known = (iri, RDF.type, None) in self.graph
+        else:
+            if self._named is None:  # cached until a committed type change
+                prefix = len(WORLD)
+                self._named = frozenset(str(s)[prefix:] for s in self.graph.subjects(RDF.type, None)
+                                        if isinstance(s, URIRef) and s.startswith(WORLD))
+            known = name in self._named
+        if not known:
             raise UserError(f"unknown object {name!r}; expected one of: {', '.join(self.instances())}")
         return iri
 
@@ -146,10 +220,15 @@ class ObjectAccess:
         return list(cached)
 
     def class_of(self, name: str) -> URIRef:
-        """The instance's most specific class."""
-        types = [o for o in self.graph.objects(self.iri(name), RDF.type) if isinstance(o, URIRef)]
-        types.sort(key=lambda c: -len(self.class_chain(c)))
-        return types[0]
+        """The instance's most specific class (cached until a committed type change)."""
+        cls = None if self._depth else self._classes.get(name)
+        if cls is None:
+            types = [o for o in self.graph.objects(self.iri(name), RDF.type) if isinstance(o, URIRef)]
+            types.sort(key=lambda c: -len(self.class_chain(c)))
+            cls = types[0]
+            if not self._depth:
+                self._classes[name] = cls
+        return cls
 
     def is_a(self, name: str, cls: URIRef) -> bool:
         iri = WORLD[name]
@@ -159,13 +238,24 @@ class ObjectAccess:
 
     # -------------------------------------------------------------- attributes
     def values(self, name: str, prop: URIRef) -> list[Any]:
-        """The attribute's values from the nearest place that states any (instance first)."""
+        """The attribute's values from the nearest place that states any (instance first).
+
+        Cached per (instance, property) until a committed change other than a pose write
+        (facts such as ``care:filled`` are asked every control step)."""
+        cacheable = not self._depth and prop not in POSE_PROPERTIES
+        if cacheable:
+            cached = self._values.get((name, prop))
+            if cached is not None:
+                return list(cached)
         iri = self.iri(name)
+        found: list[Any] = []
         for subject in (iri, *self.class_chain(self.class_of(name))):
             found = list(self.graph.objects(subject, prop))
             if found:
-                return found
-        return []
+                break
+        if cacheable:
+            self._values[(name, prop)] = tuple(found)
+        return found
 
     def value(self, name: str, prop: URIRef, default: Any = None) -> Any:
         found = self.values(name, prop)
@@ -225,14 +315,25 @@ class ObjectAccess:
         return self.pose(name) @ relative
 
     def set_poses(self, poses: Iterable[tuple[str, Array]], validate: bool = False) -> None:
-        """Write poses (e.g. read back from the simulator) as one transaction."""
+        """Write poses (e.g. read back from the simulator) as one transaction.
+
+        An instance's own blank pose node is rewritten in place, only the values that changed
+        (the simulator writes the moving objects ten times a second, and each triple costs
+        rdflib tens of µs); any other pose is replaced by a new node. The written poses are
+        then cached as :meth:`pose` would read them back."""
+        written: list[tuple[str, list[float]]] = []
         with self.transaction(validate=validate) as graph:
             for name, T in poses:
                 iri = self.iri(name)
-                for old in list(graph.objects(iri, CARE.pose)):
-                    graph.remove((old, None, None))
-                    graph.remove((iri, CARE.pose, old))
-                add_pose(graph, iri, T)
+                values = pose_values(np.asarray(T, dtype=float))
+                if not _rewrite_pose(graph, iri, values):
+                    for old in list(graph.objects(iri, CARE.pose)):
+                        graph.remove((old, None, None))
+                        graph.remove((iri, CARE.pose, old))
+                    add_pose(graph, iri, T)
+                written.append((name, values))
+        for name, values in written:
+            self._poses[name] = pose_from_xyz_quat(values[:3], values[3:])
 
     def set_pose(self, name: str, T: Array) -> None:
         self.set_poses([(name, T)])

@@ -1,0 +1,95 @@
+"""The KB's read caches (names, classes, attribute values, poses) follow committed changes and
+only those, and pose writes rewrite a pose node in place without touching anything else."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rdflib import RDF, RDFS, BNode, Literal
+
+from care_kb.errors import UserError
+from care_kb.geometry import pose_from_xyz_quat
+from care_kb.kb import CARE, WORLD, Change, KnowledgeBase
+from care_kb.kb.editing import add_object, remove_object
+from care_kb.kb.objects import read_pose
+
+
+@pytest.fixture
+def kb() -> KnowledgeBase:
+    return KnowledgeBase.from_scene("pouring")
+
+
+def test_values_follow_committed_fact_changes(kb: KnowledgeBase) -> None:
+    assert kb.value("bowl", CARE.filled) is None and kb.value("bowl", CARE.empty) is True
+    fill = ("DELETE { world:bowl care:empty true } INSERT { world:bowl care:empty false ; "
+            "care:filled world:water } WHERE {}")
+    kb.update(fill)
+    assert kb.value("bowl", CARE.filled) == WORLD.water and kb.value("bowl", CARE.empty) is False
+    kb.update("DELETE { world:bowl care:filled world:water ; care:empty false } "
+              "INSERT { world:bowl care:empty true } WHERE {}")
+    assert kb.value("bowl", CARE.filled) is None and kb.value("bowl", CARE.empty) is True
+
+
+def test_a_transaction_reads_its_own_changes_and_a_rollback_forgets_them(kb: KnowledgeBase) -> None:
+    kb.value("bowl", CARE.filled)  # cached
+    with pytest.raises(RuntimeError), kb.transaction(validate=False) as graph:
+        graph.add((WORLD.bowl, CARE.filled, WORLD.water))
+        graph.add((WORLD.jar, RDF.type, CARE.Bottle))
+        assert kb.value("bowl", CARE.filled) == WORLD.water
+        assert kb.iri("jar") == WORLD.jar
+        raise RuntimeError("roll back")
+    assert kb.value("bowl", CARE.filled) is None
+    with pytest.raises(UserError, match="unknown object 'jar'"):
+        kb.iri("jar")
+
+
+def test_names_and_classes_follow_added_and_removed_objects(kb: KnowledgeBase) -> None:
+    with pytest.raises(UserError):
+        kb.iri("mug")
+    add_object(kb, "mug", CARE.Cup, on="desk")
+    assert kb.iri("mug") == WORLD.mug and kb.class_of("mug") == CARE.Cup
+    remove_object(kb, "mug")
+    with pytest.raises(UserError):
+        kb.iri("mug")
+
+
+def test_a_pose_write_keeps_the_pose_node_and_changes_only_what_moved(kb: KnowledgeBase) -> None:
+    kb.set_poses([("bottle", kb.pose("bottle"))])  # the scene states x y z only: written whole once
+    node = kb.graph.value(WORLD.bottle, CARE.pose)
+    assert isinstance(node, BNode)
+    before = set(kb.graph)
+    T = kb.pose("bottle")
+    T[0, 3] += 0.01
+    changes: list[Change] = []
+    kb.subscribe(changes.append)
+    kb.set_poses([("bottle", T)])
+    assert kb.graph.value(WORLD.bottle, CARE.pose) == node
+    (change,) = changes
+    assert {p for _, p, _ in change.added} == {CARE.x}  # the quaternion was written unchanged
+    assert set(kb.graph) - before == set(change.added)
+    assert (node, CARE.x, Literal(round(float(T[0, 3]), 9))) in kb.graph
+    np.testing.assert_array_equal(kb.pose("bottle"), read_pose(kb.graph, node))  # cached as read
+
+
+def test_the_cached_pose_after_a_write_is_what_reading_the_graph_gives(kb: KnowledgeBase) -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        T = pose_from_xyz_quat(rng.normal(size=3), q / np.linalg.norm(q))
+        kb.set_poses([("bottle", T)])
+        cached = kb.pose("bottle")
+        assert cached.tobytes() == read_pose(kb.graph, kb.graph.value(WORLD.bottle, CARE.pose)).tobytes()
+
+
+def test_a_pose_node_with_more_than_a_pose_is_replaced_not_edited(kb: KnowledgeBase) -> None:
+    kb.set_poses([("bottle", kb.pose("bottle"))])
+    node = kb.graph.value(WORLD.bottle, CARE.pose)
+    assert isinstance(node, BNode)
+    with kb.transaction(validate=False) as graph:
+        graph.add((node, RDFS.comment, Literal("measured by hand")))
+    T = kb.pose("bottle")
+    T[2, 3] += 0.05
+    kb.set_poses([("bottle", T)])
+    new = kb.graph.value(WORLD.bottle, CARE.pose)
+    assert new != node and (node, None, None) not in kb.graph
+    np.testing.assert_array_equal(kb.pose("bottle"), read_pose(kb.graph, new))

@@ -51,6 +51,8 @@ TOP_CANDIDATES = 3
 """How many ranked candidates (and posterior entries) a step report carries."""
 REENGAGE_DISTANCE = 0.03
 """After an activity completes, the hand moves this far (m) before another one may engage."""
+CANDIDATES_TRIED = 4
+"""How many of the nearest candidates may stand in for a selected one that cannot engage."""
 DIRECT_GRASP_REACH = 0.04
 """Direct mode: the grip closes on an object whose grasp frame is this close to the hand (m)."""
 
@@ -182,9 +184,17 @@ class Controller:
         active = self.active
         if active is not None and active.runner.phase > 0:
             runner = active.runner
-            turned_away = (runner.phase == 1 and not runner.latched and not runner.pending
-                           and any(key_of(c.action) == key_of(active.action) for c in candidates)
-                           and (selected is None or key_of(selected) != key_of(active.action)))
+            elsewhere = selected is not None and key_of(selected) != key_of(active.action)
+            free = not runner.latched and not runner.pending
+            turned_away = free and (
+                # first phase: the selection moved off it (to another activity that can engage
+                # now, or to none) — the user cancels by heading elsewhere;
+                (runner.phase == 1
+                 and any(key_of(c.action) == key_of(active.action) for c in candidates)
+                 and (selected is None or (elsewhere and self._can_engage(selected))))
+                # later phases, nothing done yet: only a clear switch to an activity that can
+                # engage (the hand passed over the bowl's rim on its way to the bottle).
+                or (runner.phase > 1 and elsewhere and self._can_engage(selected)))
             if not turned_away:
                 self.arbiter.keep(active.action)
                 return candidates
@@ -197,12 +207,38 @@ class Controller:
                 self.active = None
                 return candidates
             self._rest_point = None
-        chosen = self._runner_for(selected) if selected is not None else None
+        chosen = self._runner_for(self._engageable(selected, belief, candidates)) \
+            if selected is not None else None
         if chosen is not None and (self.active is None or chosen.action != self.active.action):
             events.append({"kind": "candidate", "t": self.t, "action": str(chosen.action),
                            "p": round(belief.probability(chosen.action), 4)})
         self.active = chosen
         return candidates
+
+    def _can_engage(self, action: GroundAction | None) -> bool:
+        return action is not None and self._runner_for(action).runner.ready()
+
+    def _engageable(self, selected: GroundAction, belief: Belief,
+                    candidates: list[Candidate]) -> GroundAction:
+        """The selected action, or — when it cannot engage now and another plausible one
+        (probability at least the arbiter's ``release``) can — the most probable of those.
+
+        Thesis 6.2.2's ambiguity: a wiper lowered onto the table may mean "wipe the table" or
+        "put it down", and the command history cannot tell them apart on the way down (both
+        head for the table). Place engages 8 cm above the surface, wipe only in contact: the
+        activity that can act now is served, as the thesis's closest-feasible rule would.
+        """
+        if self._can_engage(selected):
+            return selected
+        floor = self.arbiter.params.release
+        plausible = sorted((c for c in candidates[:CANDIDATES_TRIED]
+                            if belief.probability(c.action) >= floor),
+                           key=lambda c: -belief.probability(c.action))
+        for candidate in plausible:
+            if self._can_engage(candidate.action):
+                self.arbiter.keep(candidate.action)
+                return candidate.action
+        return selected
 
     def _blend(self, commanded: Array, result: StepResult) -> Array:
         """The activity's frame blended into the user's by the confidence (arbitration): only in

@@ -261,6 +261,8 @@ def test_pressing_into_the_surface_while_sweeping_counts_for_wiping() -> None:
     commanded[:3, 3] += [0.0, 0.008, -0.004]  # along and into the table
     motion = Motion(on, commanded, "sponge", on @ grip)
     assert post.model.progress(wipe, motion) == pytest.approx(0.008, abs=1e-9)
+    place = named(engine, "(place sponge table robot_arm)")
+    assert post.model.progress(place, motion) == pytest.approx(0.0, abs=1e-12)  # the table is a floor
     commanded[:3, 3] = on[:3, 3] + [0.0, 0.008, 0.004]  # along and up: 4 mm against
     motion = Motion(on, commanded, "sponge", on @ grip)
     assert post.model.progress(wipe, motion) == pytest.approx(0.004, abs=1e-9)

@@ -18,7 +18,8 @@ An arg is ``ee`` (or a finger: the hand), a parameter (that object's frame), or
 ``param.attribute``: ``distance_point`` (the class's ``get_distance_point``, seen from the
 mover), ``grasp`` (the nearest grasp frame of the set) or any pose-valued class attribute
 (``toolframe``, ``pouring_frame``, …; its first value). A mover that is the held object moves
-with the hand; anything else stays where the KB says it is. An action whose first phase has no
+with the hand; anything else stays where the KB says it is. A surface target is a floor: a
+mover pressed past its plane is as far from it as its projection. An action whose first phase has no
 ``distance`` test falls back to the ranking's geometry: the hand (or the held object's frame)
 toward the focus's distance point.
 
@@ -342,6 +343,18 @@ class InteractionModel:
             return target[0]
         return min(target, key=lambda p: _dot(_sub(p, q), _sub(p, q)))
 
+    def _offset(self, target: Target, q: Vec, motion: Motion) -> Vec:
+        """``q`` minus its target point. A surface (ROI) is a floor, not a point: a mover past
+        its plane — on the far side from the hand, pressed into it — is no farther from it than
+        its projection (pressing on is neither progress nor regress)."""
+        a = _sub(q, self._nearest(target, q))
+        if isinstance(target, _Roi):
+            n = target.normal
+            depth = _dot(a, n)
+            if depth * _dot(_sub(motion.hand_now, target.p1), n) < 0.0:
+                a = (a[0] - depth * n[0], a[1] - depth * n[1], a[2] - depth * n[2])
+        return a
+
     def progress(self, action: GroundAction, motion: Motion) -> float:
         """How much nearer the commanded motion brings the candidate's mover to its target (m;
         negative: farther). Sweeping activities count motion along the target near it."""
@@ -355,8 +368,8 @@ class InteractionModel:
         if target is None or carried:
             return 0.0  # a target moving with the hand: no progress to be made by moving
         m0, m1 = moved
-        a = _sub(m0, self._nearest(target, m0))
-        b = _sub(m1, self._nearest(target, m1))
+        a = self._offset(target, m0, motion)
+        b = self._offset(target, m1, motion)
         d0 = math.sqrt(_dot(a, a))
         gain = d0 - math.sqrt(_dot(b, b))
         band = spec.sweep_band

@@ -52,7 +52,8 @@ TOP_CANDIDATES = 3
 REENGAGE_DISTANCE = 0.03
 """After an activity completes, the hand moves this far (m) before another one may engage."""
 CANDIDATES_TRIED = 4
-"""How many of the nearest candidates may stand in for a selected one that cannot engage."""
+"""How many of the nearest candidates (with the selected one's focus) may stand in for a
+selected one that cannot engage."""
 DIRECT_GRASP_REACH = 0.04
 """Direct mode: the grip closes on an object whose grasp frame is this close to the hand (m)."""
 
@@ -221,18 +222,24 @@ class Controller:
     def _engageable(self, selected: GroundAction, belief: Belief,
                     candidates: list[Candidate]) -> GroundAction:
         """The selected action, or — when it cannot engage now and another plausible one
-        (probability at least the arbiter's ``release``) can — the most probable of those.
+        (probability at least the arbiter's ``release``) *with the same focus* can — the most
+        probable of those.
 
         Thesis 6.2.2's ambiguity: a wiper lowered onto the table may mean "wipe the table" or
         "put it down", and the command history cannot tell them apart on the way down (both
         head for the table). Place engages 8 cm above the surface, wipe only in contact: the
-        activity that can act now is served, as the thesis's closest-feasible rule would.
+        activity that can act now is served, as the thesis's closest-feasible rule would. Only
+        for the same focus: another object's activity that can engage is not what the user is
+        heading for (the bottle within reach while they head for the cup behind it) — serving
+        it would bring back the closest-object rule's mistake the posterior is there to avoid.
         """
         if self._can_engage(selected):
             return selected
+        key = key_of(selected)
+        focus = next((c.focus for c in candidates if key_of(c.action) == key), None)
         floor = self.arbiter.params.release
         plausible = sorted((c for c in candidates[:CANDIDATES_TRIED]
-                            if belief.probability(c.action) >= floor),
+                            if c.focus == focus and belief.probability(c.action) >= floor),
                            key=lambda c: -belief.probability(c.action))
         for candidate in plausible:
             if self._can_engage(candidate.action):

@@ -45,12 +45,17 @@ POUR_HOLD = 1.0
 GRASP_TOLERANCE = 0.006
 """How close (m) the person brings the hand to a grasp or put-down pose before pressing grip
 (direct control closes on an object whose grasp frame is within 4 cm)."""
+GIVE_UP = 15.0
+"""Seconds a person keeps refining one pose before moving on (a pose the arm can only
+approximate — near a joint limit — is never reached within tolerance)."""
 LINE_UP = 0.16
 """Distance (m) in front of an object at which the person lines the hand up before moving in."""
 
 
 def _g(target: Goal, label: str, grip: bool, **kw: Any) -> DirectGoal:
-    """A direct-mode sub-goal: ``target`` (a pose, from the observation), the grip meanwhile."""
+    """A direct-mode sub-goal: ``target`` (a pose, from the observation), the grip meanwhile;
+    the person gives up refining it after :data:`GIVE_UP` seconds unless told otherwise."""
+    kw.setdefault("timeout", GIVE_UP)
     return DirectGoal(SubGoal(target, label=label, **kw), grip)
 
 

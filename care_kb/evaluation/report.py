@@ -138,6 +138,7 @@ def markdown(
     extras: Sequence[ExtraResult] = (),
 ) -> str:
     tasks = [t for t in config.simulated_tasks if any(r["task"] == t for r in summary)]
+    summary = [r for r in summary if r["task"] in tasks]  # other studies' rows: their own section
     op = config.operator
     parts = [
         "# Shared autonomy against direct control: a simulated-operator study",
@@ -146,7 +147,8 @@ def markdown(
         f"{config.trials} trial(s) each, seed {config.seed} (trial seeds {config.seed}·1000 + index), "
         f"operator {op.source}, time limits "
         + ", ".join(f"{t} {config.time_limits[t]:.0f} s" for t in tasks)
-        + f". Wall time {wall_seconds:.0f} s on {config.workers} worker(s)"
+        + f". Wall time {wall_seconds:.0f} s on {config.workers} worker(s), the trials' CPU time "
+        f"{sum(r.cpu_seconds for r in results):.0f} s"
         + (" (quick study)." if config.quick else "."),
         "",
         "## Table 1: success and completion time",
@@ -288,6 +290,7 @@ def results_document(
         "study": {
             **config.to_dict(),
             "wall_seconds": round(wall_seconds, 1),
+            "cpu_seconds": round(sum(r.cpu_seconds for r in results), 1),
             "python": platform.python_version(),
             "machine": platform.machine(),
         },

@@ -69,6 +69,7 @@ class TrialResult:
     judge: dict[str, Any]
     events: dict[str, int]
     wall_seconds: float
+    cpu_seconds: float = 0.0
     path: dict[str, list[list[float]]] | None = None
 
     def to_dict(self, with_path: bool = True) -> dict[str, Any]:
@@ -91,7 +92,7 @@ def _world(the_task: Task, spec: TrialSpec) -> tuple[KnowledgeBase, dict[str, An
 
 def run_trial(spec: TrialSpec) -> TrialResult:
     """Run one trial to success or its time limit (or until the operator has nothing left)."""
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     the_task = task(spec.task)
     kb, placement, variant = _world(the_task, spec)
     # The operator and the judge are built from the world before the session exists: they
@@ -130,6 +131,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         judge=judge.details(),
         events=dict(sorted(summary.events.items())),
         wall_seconds=round(time.perf_counter() - started, 2),
+        cpu_seconds=round(time.process_time() - cpu_started, 2),
         path={"executed": executed, "command": command} if spec.record_path else None,
     )
 

@@ -3,10 +3,12 @@
 Poses are 4×4 homogeneous matrices, quaternions ``[x, y, z, w]``, metres and radians.
 Split by concept: `se3` (poses, rotations, twists), `projections` (lines, planes, circles),
 `grasp` (pick, 4.5.1), `pour` (pouring, 4.5.2), `surface` (wiping ROI, 4.5.3, distance
-points). Every public name is re-exported here: ``from care_kb.geometry import X``.
+points); `_util` has the plain-float 3-vector helpers (`norm3`, `dot3`, `cross3`, `sub3`) that
+the per-step code uses instead of numpy calls. Every public name is re-exported here:
+``from care_kb.geometry import X``.
 """
 
-from ._util import EPS, Array, perpendicular
+from ._util import EPS, Array, cross3, dot3, norm3, perpendicular, sub3
 from .grasp import (
     GRASP_ROTATION_WEIGHT,
     SymmetricGrasp,
@@ -73,7 +75,9 @@ __all__ = [
     "axis_angle_pose",
     "closest_grasp",
     "correct_roi",
+    "cross3",
     "door_circle",
+    "dot3",
     "finger_distances",
     "fixture_step",
     "interpolated_grasp_point",
@@ -82,6 +86,7 @@ __all__ = [
     "make_pose",
     "matrix_to_quat",
     "matrix_to_rpy",
+    "norm3",
     "orient_like",
     "orthonormalize",
     "perpendicular",
@@ -110,6 +115,7 @@ __all__ = [
     "rotation_vector",
     "rpy_to_matrix",
     "signed_distance_to_plane",
+    "sub3",
     "symmetric_grasp",
     "tilt_angle",
     "transform_point",

@@ -64,10 +64,11 @@ def quat_to_matrix(q_xyzw: npt.ArrayLike) -> Array:
     q = np.asarray(q_xyzw, dtype=float)
     if q.shape != (4,):
         raise ValueError(f"quaternion: expected [x, y, z, w], got shape {q.shape}")
-    n = float(np.linalg.norm(q))
-    if not np.isfinite(n) or n < EPS:
+    a, b, c, d = q.tolist()  # floats from here: the same arithmetic as numpy's, less call cost
+    n = math.sqrt(a * a + b * b + c * c + d * d)
+    if not math.isfinite(n) or n < EPS:
         raise ValueError(f"quaternion: cannot normalise {q.tolist()}")
-    x, y, z, w = q / n
+    x, y, z, w = a / n, b / n, c / n, d / n
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -88,22 +89,24 @@ def matrix_to_quat(R: npt.ArrayLike) -> Array:
         m = m[:3, :3]
     if m.shape != (3, 3):
         raise ValueError(f"R: expected a 3x3 rotation or a 4x4 pose, got shape {m.shape}")
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m.tolist()
+    tr = m00 + m11 + m22
     if tr > 0:
         s = 2.0 * math.sqrt(tr + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+        q = [(m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, s / 4]
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q = [s / 4, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s]
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q = [(m01 + m10) / s, s / 4, (m12 + m21) / s, (m02 - m20) / s]
     else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s]
-    qa = np.array(q, dtype=float)
-    qa /= np.linalg.norm(qa)
-    return -qa if qa[3] < 0 else qa
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q = [(m02 + m20) / s, (m12 + m21) / s, s / 4, (m10 - m01) / s]
+    a, b, c, d = q
+    n = math.sqrt(a * a + b * b + c * c + d * d)  # np.linalg.norm's sum, in its order
+    q = [a / n, b / n, c / n, d / n]
+    return np.array([-v for v in q] if q[3] < 0 else q)
 
 
 def pose_from_xyz_quat(p: npt.ArrayLike, q_xyzw: npt.ArrayLike) -> Array:

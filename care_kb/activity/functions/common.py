@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import weakref
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -58,27 +59,42 @@ def target_grasp(
     axis = grasps.axis if axis is None else axis
     if axis is None:
         return closest_grasp(object_pose, grasps.frames, ee)
-    turned = [s.toward(ee) for s in _prepared(object_pose, grasps, axis)]
-    return closest_grasp(_IDENTITY, turned, ee)
+    prepared = _prepared(object_pose, grasps, axis)
+    key = np.asarray(ee, dtype=float).tobytes()
+    found = prepared.answers.get(key)
+    if found is None:
+        if len(prepared.answers) >= 4:
+            prepared.answers.clear()
+        turned = [s.toward(ee) for s in prepared.grasps]
+        found = prepared.answers[key] = closest_grasp(_IDENTITY, turned, ee)
+    return found[0], found[1].copy()
 
 
 _IDENTITY = np.eye(4)
 _IDENTITY.flags.writeable = False
-_PREPARED: weakref.WeakKeyDictionary[GraspSetArg, tuple[bytes, list[SymmetricGrasp]]] = (
-    weakref.WeakKeyDictionary()
-)
-"""Per grasp set, its grasps prepared for the last object pose and axis it was asked about
-(several tests and constraints ask each step, and an object at rest keeps its pose). The key
-is that pose and axis compared bit for bit: any motion prepares them again."""
 
 
-def _prepared(object_pose: Array, grasps: GraspSetArg, axis: Any) -> list[SymmetricGrasp]:
+@dataclass
+class _Prepared:
+    key: bytes  # the object pose and axis they were prepared for, bit for bit
+    grasps: list[SymmetricGrasp]
+    answers: dict[bytes, tuple[int, Array]] = field(default_factory=dict)  # by hand frame
+
+
+_PREPARED: weakref.WeakKeyDictionary[GraspSetArg, _Prepared] = weakref.WeakKeyDictionary()
+"""Per grasp set, its grasps prepared for the last object pose and axis it was asked about,
+with the last few answers by hand frame: an object at rest keeps its pose, and two phase tests
+of a pick ask about the same hand frame every step. Any motion of the object prepares them
+again; any motion of the hand asks anew."""
+
+
+def _prepared(object_pose: Array, grasps: GraspSetArg, axis: Any) -> _Prepared:
     key = np.asarray(object_pose, dtype=float).tobytes() + np.asarray(axis, dtype=float).tobytes()
     entry = _PREPARED.get(grasps)
-    if entry is None or entry[0] != key:
-        entry = (key, [SymmetricGrasp(object_pose, g, axis) for g in grasps.frames])
+    if entry is None or entry.key != key:
+        entry = _Prepared(key, [SymmetricGrasp(object_pose, g, axis) for g in grasps.frames])
         _PREPARED[grasps] = entry
-    return entry[1]
+    return entry
 
 
 # --------------------------------------------------------------- phase shifts

@@ -12,21 +12,24 @@ from care_kb.activity.args import ObjectArg, UprightArg
 from care_kb.activity.context import ActivityContext, Skill
 from care_kb.activity.functions.common import grip, hand_for
 from care_kb.activity.registry import REGISTRY
-from care_kb.geometry import WORLD_UP, perpendicular, rodrigues
+from care_kb.geometry import WORLD_UP, cross3, dot3, norm3, perpendicular, rodrigues
 
 Array = np.ndarray
+_UP = (0.0, 0.0, 1.0)
 
 
 def tilt_from_upright(T: Array, up_local: Array) -> tuple[float, Array]:
     """``(angle, axis)``: the rotation that brings the object's up axis (``R·up_local``) to
     world up; the axis is horizontal (any one when upside down, none needed when upright)."""
-    up_now = T[:3, :3] @ up_local
-    up_now = up_now / np.linalg.norm(up_now)
-    k = np.cross(up_now, WORLD_UP)
-    angle = math.atan2(float(np.linalg.norm(k)), float(up_now @ WORLD_UP))
-    if float(np.linalg.norm(k)) < 1e-12:
-        k = perpendicular(WORLD_UP)
-    return angle, k / np.linalg.norm(k)
+    up = (T[:3, :3] @ up_local).tolist()  # then floats: numpy's arithmetic, not its call cost
+    n = norm3(up)
+    up = [up[0] / n, up[1] / n, up[2] / n]
+    k = cross3(up, _UP)
+    nk = norm3(k)
+    angle = math.atan2(nk, dot3(up, _UP))
+    if nk < 1e-12:
+        return angle, perpendicular(WORLD_UP)  # a unit vector already: k/‖k‖ leaves it as is
+    return angle, np.array([k[0] / nk, k[1] / nk, k[2] / nk])
 
 
 def uprighted(T: Array, up_local: Array, max_angle: float = math.inf) -> Array:

@@ -22,11 +22,14 @@ from care_kb.activity.functions.common import autonomous, grip, hand_for
 from care_kb.activity.functions.place import tilt_from_upright
 from care_kb.activity.registry import REGISTRY
 from care_kb.geometry import (
+    dot3,
+    norm3,
     pour_axis,
     pour_phase1,
     pour_phase2,
     rotate_about_line,
     rotation_vector,
+    sub3,
     tilt_angle,
 )
 
@@ -42,13 +45,14 @@ UPRIGHT_TOLERANCE = 1e-3
 
 def pour_angle(commanded: Array, current: Array, F: Array, Tc: Array, axis: Array) -> float:
     """The tilt angle of one step from the user's command (see the module docstring)."""
-    toward = Tc[:3, 3] - F[:3, 3]
+    toward = sub3(Tc[:3, 3].tolist(), F[:3, 3].tolist())  # floats: numpy's arithmetic, less cost
     toward[2] = 0.0
-    n = float(np.linalg.norm(toward))
+    n = norm3(toward)
     theta = 0.0
     if n > 1e-9:
-        theta += POUR_GAIN * float((commanded[:3, 3] - current[:3, 3]) @ (toward / n))
-    theta += float(rotation_vector(commanded[:3, :3] @ current[:3, :3].T) @ axis)
+        d = sub3(commanded[:3, 3].tolist(), current[:3, 3].tolist())
+        theta += POUR_GAIN * dot3(d, [toward[0] / n, toward[1] / n, toward[2] / n])
+    theta += dot3(rotation_vector(commanded[:3, :3] @ current[:3, :3].T).tolist(), axis.tolist())
     return theta
 
 

@@ -93,3 +93,18 @@ def test_a_pose_node_with_more_than_a_pose_is_replaced_not_edited(kb: KnowledgeB
     new = kb.graph.value(WORLD.bottle, CARE.pose)
     assert new != node and (node, None, None) not in kb.graph
     np.testing.assert_array_equal(kb.pose("bottle"), read_pose(kb.graph, new))
+
+
+def test_a_pose_write_leaves_other_poses_right(kb: KnowledgeBase) -> None:
+    for name in ("bottle", "bowl"):
+        kb.set_poses([(name, kb.pose(name))])  # pose nodes in the written form
+    bowl = kb.pose("bowl")  # cached
+    T = kb.pose("bottle")
+    T[1, 3] -= 0.02
+    kb.set_poses([("bottle", T)])
+    np.testing.assert_array_equal(kb.pose("bowl"), bowl)
+    B = bowl.copy()
+    B[0, 3] += 0.03
+    kb.set_poses([("bowl", B)])
+    assert kb.pose("bowl")[0, 3] == round(float(B[0, 3]), 9)
+    np.testing.assert_array_equal(kb.pose("bottle"), read_pose(kb.graph, kb.graph.value(WORLD.bottle, CARE.pose)))

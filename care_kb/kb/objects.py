@@ -136,7 +136,8 @@ class ObjectAccess:
         Class chains follow the subclass axioms; instance lists, names and classes also the
         types of named subjects — not the ``care:Pose`` type of a pose's blank node, so the
         simulator's pose writes (ten a second) keep them; attribute values follow every change
-        but a pose write (:data:`POSE_PROPERTIES` are never cached); poses follow every change.
+        but a pose write (:data:`POSE_PROPERTIES` are never cached); poses follow every change,
+        a pose write only for the instances it wrote.
         """
         if change is None:
             subclass = typed = other = True
@@ -153,7 +154,26 @@ class ObjectAccess:
             self._classes.clear()
         if other:
             self._values.clear()
-        self._poses.clear()
+            self._poses.clear()
+        else:  # a pose write: only the poses it wrote
+            assert change is not None
+            for name in self._posed(change):
+                self._poses.pop(name, None)
+
+    def _posed(self, change: Change) -> set[str]:
+        """The instances whose pose a pose-only change touched (their pose link or node)."""
+        names: set[str] = set()
+        nodes: set[Any] = set()
+        for s, p, _ in change.added | change.removed:
+            if p == CARE.pose and isinstance(s, URIRef) and s.startswith(WORLD):
+                names.add(local_name(s))
+            elif isinstance(s, BNode):
+                nodes.add(s)
+        for node in nodes:  # edited in place, or removed with its link (then named above)
+            for owner in self.graph.subjects(CARE.pose, node):
+                if isinstance(owner, URIRef) and owner.startswith(WORLD):
+                    names.add(local_name(owner))
+        return names
 
     # ----------------------------------------------------------------- classes
     def class_chain(self, cls: URIRef) -> tuple[URIRef, ...]:

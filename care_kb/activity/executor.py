@@ -150,6 +150,11 @@ class ActivityRunner:
     def latched(self) -> bool:
         return self.world_changed or self._autonomous_started
 
+    def releases(self) -> bool:
+        """Whether the activity lets go of what the hand holds (an end-effector ``release``)."""
+        return any(bc.constraint.type is ConstraintType.END_EFFECTOR and bc.constraint.function == "release"
+                   for phase in self._phases for bc in phase)
+
     def ready(self) -> bool:
         """Whether the first phase would be entered now: the controller's test of which of
         several candidate activities the user is engaging in. Changes no state."""

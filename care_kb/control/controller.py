@@ -193,9 +193,14 @@ class Controller:
                 (runner.phase == 1
                  and any(key_of(c.action) == key_of(active.action) for c in candidates)
                  and (selected is None or (elsewhere and self._can_engage(selected))))
-                # later phases, nothing done yet: only a clear switch to an activity that can
-                # engage (the hand passed over the bowl's rim on its way to the bottle).
-                or (runner.phase > 1 and elsewhere and self._can_engage(selected)))
+                # later phases, nothing done yet: only a confident switch (the posterior at
+                # the arbiter's ``full``) to an activity that can engage — the hand passed over
+                # the bowl's rim on its way to the bottle. Not at ``engage``: with the bowl
+                # right behind the bottle the posterior crosses 0.6 to and fro on the way in,
+                # and each cancelled fixture turned the hand (it knocked the bottle over).
+                or (runner.phase > 1 and elsewhere and selected is not None
+                    and belief.probability(selected) >= self.arbiter.params.full
+                    and self._can_engage(selected)))
             if not turned_away:
                 self.arbiter.keep(active.action)
                 return candidates
@@ -219,6 +224,18 @@ class Controller:
     def _can_engage(self, action: GroundAction | None) -> bool:
         return action is not None and self._runner_for(action).runner.ready()
 
+    def _puts_down(self, action: GroundAction, held: str | None) -> bool:
+        """Whether ``action`` puts down what the hand holds (its activity's subject is the held
+        object and it ends in a release): lowering a held wiper onto the table may be taken
+        for wiping the window next to it by the command history, but a put-down that can
+        engage — the object 8 cm above a support — is what the hand is doing."""
+        if held is None:
+            return False
+        runner = self._runner_for(action).runner
+        activity = runner.activity
+        return (activity is not None and runner.bindings.get(activity.subject) == held
+                and runner.releases())
+
     def _engageable(self, selected: GroundAction, belief: Belief,
                     candidates: list[Candidate]) -> GroundAction:
         """The selected action, or — when it cannot engage now and another plausible one
@@ -231,15 +248,18 @@ class Controller:
         activity that can act now is served, as the thesis's closest-feasible rule would. Only
         for the same focus: another object's activity that can engage is not what the user is
         heading for (the bottle within reach while they head for the cup behind it) — serving
-        it would bring back the closest-object rule's mistake the posterior is there to avoid.
+        it would bring back the closest-object rule's mistake the posterior is there to avoid —
+        and for putting the held object down (:meth:`_puts_down`).
         """
         if self._can_engage(selected):
             return selected
         key = key_of(selected)
         focus = next((c.focus for c in candidates if key_of(c.action) == key), None)
         floor = self.arbiter.params.release
+        held = self.sim.bound
         plausible = sorted((c for c in candidates[:CANDIDATES_TRIED]
-                            if c.focus == focus and belief.probability(c.action) >= floor),
+                            if (c.focus == focus or self._puts_down(c.action, held))
+                            and belief.probability(c.action) >= floor),
                            key=lambda c: -belief.probability(c.action))
         for candidate in plausible:
             if self._can_engage(candidate.action):

@@ -144,7 +144,7 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
                 dwell=0.1, label="lift"),
         # The bottle's mouth toward the bowl and on past it: the pour's angle comes from the
         # command's progress toward the bowl (pour.py), so a person keeps pushing that way.
-        SubGoal(_pour_toward(kb, "bottle", "bowl"), latch=True, tolerance=0.001,
+        SubGoal(_pour_toward(kb, "bottle", "bowl"), tolerance=0.001,
                 done=_filled("bowl"), timeout=40.0, label="pour into bowl"),
         SubGoal(_carried_to("bottle", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
                 label="carry back"),
@@ -155,21 +155,24 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
 
 def _pour_toward(kb: KnowledgeBase, source: str, goal: str, past: float = 0.20) -> Goal:
     """Where a person pouring heads: the mouth of the held ``source`` over ``goal`` and on,
-    ``past`` beyond it along the line they see from the mouth to the goal, at the mouth's
-    height (at least 15 cm above the goal). The hand target carries the mouth's offset from
-    the hand as it is when they set off (the sub-goal latches it)."""
+    ``past`` beyond it along the line they saw from the mouth to the goal when they set off,
+    at the mouth's height then (at least 15 cm above the goal). They steer the mouth, not the
+    palm: the hand target follows the mouth's offset from the hand as the bottle tilts."""
     toolframe = kb.relative_pose(source, CARE.toolframe)
     assert toolframe is not None
+    aim: list[Array] = []  # fixed when they set off
 
     def target(o: Observation) -> Array:
         mouth = (np.asarray(o.objects[source]) @ toolframe)[:3, 3]
-        centre = o.position_of(goal)
-        on = centre - mouth
-        on[2] = 0.0
-        n = float(np.linalg.norm(on))
-        aim = centre + (past * on / n if n > 1e-6 else np.zeros(3))
-        aim[2] = max(mouth[2], centre[2] + 0.15)
-        return aim - (mouth - o.ee_position)
+        if not aim:
+            centre = o.position_of(goal)
+            on = centre - mouth
+            on[2] = 0.0
+            n = float(np.linalg.norm(on))
+            point = centre + (past * on / n if n > 1e-6 else np.zeros(3))
+            point[2] = max(mouth[2], centre[2] + 0.15)
+            aim.append(point)
+        return aim[0] - (mouth - np.asarray(o.ee_position, dtype=float))
 
     return target
 

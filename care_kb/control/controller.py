@@ -108,12 +108,14 @@ class Controller:
         self._last_read_back = 0.0
         self.completed: list[str] = []
         self.timings: dict[str, float] = {}
-        """Seconds spent in each stage of the last step (benchmarks/step.py reports them)."""
+        """Seconds spent in each stage of the last step (benchmarks/step.py reports them), wall
+        clock; ``pipeline_cpu`` is the pipeline's CPU time in this thread, which time spent
+        preempted on a shared machine does not inflate."""
 
     # ------------------------------------------------------------------- stepping
     def step(self, twist: Any, dt: float, grip: bool | None = None) -> StepReport:
-        clock = time.perf_counter
-        t0 = clock()
+        clock, cpu = time.perf_counter, time.thread_time
+        t0, c0 = clock(), cpu()
         self.t += dt
         events: list[dict[str, Any]] = []
         u, safety_events = self.command_filter.filter(twist, dt, self.t)
@@ -138,22 +140,22 @@ class Controller:
         t3 = clock()
         target = self._limit_frame(target, dt, events)
         self._move_to(target, events)
-        t4 = clock()
+        t4, c4 = clock(), cpu()
         if result is not None:
             self._run_skills(result, events)
         if self.mode == "direct" and grip is not None:
             self._direct_grip(grip, events)
         self.sim.step(1)
-        t5 = clock()
+        t5, c5 = clock(), cpu()
         if result is not None:
             self._finish(result, events)
         if self.t - self._last_read_back >= READ_BACK_PERIOD:
             self.sim.read_back()
             self._last_read_back = self.t
-        t6 = clock()
+        t6, c6 = clock(), cpu()
         self.timings = {"inference": t2 - t1, "constraints": t3 - t2, "safety_ik": t4 - t3,
                         "physics": t5 - t4, "kb": t6 - t5, "pipeline": (t4 - t0) + (t6 - t5),
-                        "total": t6 - t0}
+                        "total": t6 - t0, "pipeline_cpu": (c4 - c0) + (c6 - c5)}
         return self._report(u, commanded, candidates, result, events)
 
     def _choose(self, events: list[dict[str, Any]], commanded: Array, dt: float) -> list[Candidate]:

@@ -17,6 +17,7 @@ __all__ = [
     "SymmetricGrasp",
     "closest_grasp",
     "finger_distances",
+    "finger_travel",
     "fixture_step",
     "interpolated_grasp_point",
     "orient_like",
@@ -218,10 +219,27 @@ def finger_distances(
     (e.g. thumb, forefinger). ``object_point`` may be a pose or a position.
     """
     f = point(object_point, "object_point").tolist()
+    return _distances_to(ee_pose_now, finger_frames_now, ee_pose_candidate, [f] * len(finger_frames_now))
+
+
+def finger_travel(
+    ee_pose_now: npt.ArrayLike,
+    finger_frames_now: Sequence[npt.ArrayLike],
+    ee_pose_candidate: npt.ArrayLike,
+) -> Array:
+    """How far each finger would move if the hand went to ``ee_pose_candidate``: `finger_distances`
+    with each finger's own position as the point (the ``finger_distance`` phase test, thesis
+    (32)–(34)), ``e⁻¹`` computed once for all fingers."""
+    points = [pose(t, f"finger_frames_now[{i}]")[:3, 3].tolist() for i, t in enumerate(finger_frames_now)]
+    return _distances_to(ee_pose_now, finger_frames_now, ee_pose_candidate, points)
+
+
+def _distances_to(ee_pose_now: npt.ArrayLike, finger_frames_now: Sequence[npt.ArrayLike],
+                  ee_pose_candidate: npt.ArrayLike, points: Sequence[Sequence[float]]) -> Array:
     E_inv = invert(ee_pose_now)
     E_dot = pose(ee_pose_candidate, "ee_pose_candidate")
     out = np.empty(len(finger_frames_now))
-    for i, t in enumerate(finger_frames_now):
+    for i, (t, f) in enumerate(zip(finger_frames_now, points, strict=True)):
         t_new = E_dot @ (E_inv @ pose(t, f"finger_frames_now[{i}]"))
         out[i] = norm3(sub3(t_new[:3, 3].tolist(), f))
     return out

@@ -80,6 +80,11 @@ class SimArm:
                            if j >= last_arm]
         self.q_target = np.array(HOME_Q, dtype=float)
         self.finger_target = np.array([MAX_OPENING / 2, MAX_OPENING / 2])
+        # What every motor command repeats (it runs every control step): built once.
+        self._motors = self.arm_joints + self.finger_joints
+        self._motor_args = {"targetVelocities": [0.0] * len(self._motors),
+                            "forces": [self.effort[j] for j in self._motors],
+                            "positionGains": [POSITION_GAIN] * len(self._motors)}
         # PyBullet starts every joint with a velocity motor; replace them by ours.
         self.reset(self.q_target, self.finger_target)
 
@@ -114,14 +119,10 @@ class SimArm:
         self._hold()
 
     def _hold(self) -> None:
-        joints = self.arm_joints + self.finger_joints
-        targets = [float(v) for v in (*self.q_target, *self.finger_target)]
-        p.setJointMotorControlArray(
-            self.body, joints, p.POSITION_CONTROL, targetPositions=targets,
-            targetVelocities=[0.0] * len(joints),
-            forces=[self.effort[j] for j in joints],
-            positionGains=[POSITION_GAIN] * len(joints),
-            physicsClientId=self.client)
+        targets = self.q_target.tolist() + self.finger_target.tolist()
+        p.setJointMotorControlArray(self.body, self._motors, p.POSITION_CONTROL,
+                                    targetPositions=targets, physicsClientId=self.client,
+                                    **self._motor_args)
 
     def enforce(self) -> None:
         """Kinematic mode, after a physics step: back onto the targets, at rest."""

@@ -12,6 +12,7 @@ their inertial frame at the link frame, so a link's frame is the joint frame of 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -162,13 +163,28 @@ def create_body(client: int, spec: BodySpec, pose: npt.ArrayLike) -> int:
     return body
 
 
-def _pose(pos: npt.ArrayLike, quat: npt.ArrayLike) -> Array:
+def _pose(pos: Sequence[float], quat: Sequence[float]) -> Array:
     """4×4 pose from PyBullet's position and quaternion (its own C rotation matrix: this runs
     for every object at every read-back)."""
-    T = np.eye(4)
-    T[:3, :3] = np.reshape(p.getMatrixFromQuaternion(quat), (3, 3))
-    T[:3, 3] = pos
-    return T
+    m = p.getMatrixFromQuaternion(quat)
+    x, y, z = pos  # one array from PyBullet's floats: several conversions a step
+    return np.array([[m[0], m[1], m[2], x], [m[3], m[4], m[5], y], [m[6], m[7], m[8], z],
+                     [0.0, 0.0, 0.0, 1.0]])
+
+
+_INVERSES: dict[bytes, Array] = {}
+"""``invert(com)`` of the inertial frames seen, by their bytes (constant per body: computed once)."""
+
+
+def _inverse(com: Array) -> Array:
+    key = com.tobytes()
+    found = _INVERSES.get(key)
+    if found is None:
+        if len(_INVERSES) > 1024:
+            _INVERSES.clear()
+        found = _INVERSES[key] = invert(com)
+        found.flags.writeable = False
+    return found
 
 
 def inertial_frame(client: int, body: int) -> Array:
@@ -182,7 +198,7 @@ def body_frame(client: int, body: int, inertial: Array | None = None) -> Array:
     ``inertial``: the body's :func:`inertial_frame`, if known."""
     pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=client)
     com = inertial_frame(client, body) if inertial is None else inertial
-    return _pose(pos, quat) @ invert(com)
+    return _pose(pos, quat) @ _inverse(np.asarray(com, dtype=float))
 
 
 def set_body_frame(client: int, body: int, T: npt.ArrayLike, inertial: Array | None = None

@@ -13,7 +13,7 @@ import numpy as np
 from care_kb.activity.args import DistancePointArg, GraspSetArg, ObjectArg, as_point
 from care_kb.activity.context import ActivityContext
 from care_kb.activity.registry import REGISTRY
-from care_kb.geometry import SymmetricGrasp, closest_grasp, finger_distances, invert
+from care_kb.geometry import SymmetricGrasp, closest_grasp, finger_travel, invert
 
 Array = np.ndarray
 Finished = Callable[[ActivityContext, Sequence[Any], Array], bool]
@@ -141,7 +141,6 @@ def finger_distance(ctx: ActivityContext, args: Sequence[Any]) -> float:
     ee = ctx.frame("ee")
     _, G = target_grasp(obj.world(ctx), grasps, ee)
     worst = 0.0
-    for finger in (thumb, forefinger):
-        t = finger.world(ctx)
-        worst = max(worst, float(finger_distances(t, ee, [t], G)[0]))
+    for d in finger_travel(ee, [thumb.world(ctx), forefinger.world(ctx)], G).tolist():
+        worst = max(worst, d)
     return worst

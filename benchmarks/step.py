@@ -7,12 +7,19 @@ step's stage times are grouped by the activity phase active at that step. ``pipe
 controller's own work (safety, inference, constraints, IK, skills, KB effects and read-back);
 ``physics`` (one PyBullet step) is reported apart. Baseline: the same steps in direct mode
 (safety + IK only), measured in the same run.
+
+The stages are wall-clock times; ``pipeline_cpu`` is the same pipeline in the thread's CPU
+time, which preemption on a shared machine does not inflate (each row carries the load
+average). The steps in which an activity completes — three per pour, each paying a validated
+KB transaction (PDDL effects, SHACL check, change events) — are the case ``completion``, not
+counted in their phase's case; ``all`` has every step.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 from collections import defaultdict
 
@@ -21,7 +28,7 @@ from care_kb.control.session import Session
 from care_kb.control.tasks import task
 from care_kb.devices.scripted import ScriptedOperator
 
-STAGES = ("inference", "constraints", "safety_ik", "physics", "kb", "pipeline", "total")
+STAGES = ("inference", "constraints", "safety_ik", "physics", "kb", "pipeline", "pipeline_cpu", "total")
 
 
 def _percentile(values: list[float], q: float) -> float:
@@ -40,6 +47,8 @@ def measure(mode: str, seconds: float, seed: int) -> dict[str, dict[str, list[fl
             r = report  # StepReport
             name = (r.activity or "none").split(" ")[0].lstrip("(")  # type: ignore[attr-defined]
             key = f"{name}:{r.phase}" if mode == "shared" else "direct"  # type: ignore[attr-defined]
+            if any(e.get("kind") == "activity_done" for e in r.events):  # type: ignore[attr-defined]
+                key = "completion"
             for stage, value in session.controller.timings.items():
                 groups[key][stage].append(value * 1000.0)
                 groups["all"][stage].append(value * 1000.0)
@@ -58,6 +67,8 @@ def main() -> None:
     shared = measure("shared", seconds, args.seed)
     direct = measure("direct", seconds, args.seed)["all"]
     base_median = statistics.median(direct["pipeline"])
+    base_cpu = statistics.median(direct["pipeline_cpu"])
+    load = [round(x, 2) for x in os.getloadavg()]
     for case, stages in sorted(shared.items()):
         row: dict[str, object] = {"bench": "step", "case": case, "n": len(stages["total"])}
         for stage in STAGES:
@@ -67,6 +78,8 @@ def main() -> None:
         row["p99_ms"] = row["pipeline_p99_ms"]
         row["baseline"] = "direct_mode_pipeline"
         row["baseline_median_ms"] = round(base_median, 4)
+        row["baseline_cpu_median_ms"] = round(base_cpu, 4)
+        row["loadavg"] = load
         print(json.dumps(row) if args.json else row)
 
 

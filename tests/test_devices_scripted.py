@@ -182,3 +182,22 @@ def test_parameters_are_checked():
     op.observe(Observation(ee_position=np.zeros(3)), 0.0)
     with pytest.raises(UserError, match="expected a position"):
         op.read(1.0)
+
+
+def test_patience_backs_off_from_a_stuck_hand_then_tries_again():
+    # The hand never moves (an arm held at a joint limit): after `patience` seconds of pushing
+    # toward the target the person backs off, straight away from it, then pushes again.
+    from care_kb.devices.scripted import BACK_OFF_SECONDS
+
+    op = ScriptedOperator([SubGoal([0.3, 0, 0], patience=1.0)], seed=0, direction_noise=0.0,
+                          wrong_move_rate=0.0, reaction_delay=0.0)
+    t, commands = 0.0, []
+    while t < 1.0 + BACK_OFF_SECONDS + 0.5:
+        t += DT
+        op.observe(Observation(ee_position=np.zeros(3)), t)
+        commands.append((t, op.read(t)[:3]))
+    before = [u for t_, u in commands if t_ < 0.9]
+    during = [u for t_, u in commands if 1.1 < t_ < 1.0 + BACK_OFF_SECONDS - 0.1]
+    after = [u for t_, u in commands if t_ > 1.0 + BACK_OFF_SECONDS + 0.1]
+    assert all(u[0] > 0 for u in before) and all(u[0] < 0 for u in during)
+    assert all(u[0] > 0 for u in after) and op.back_offs == 1

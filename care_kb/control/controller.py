@@ -45,6 +45,10 @@ IK_ACCEPT_ROTATION = 2e-2
 """A warm-started IK that stops short of its 1e-5 tolerance (near a joint limit or a
 singularity) is still followed when its best iterate is this close (m, rad): damped least
 squares tracks with a small residual, as a Cartesian controller would, instead of freezing."""
+STALL_MIN_STEP = 1e-4
+STALL_FRACTION = 0.1
+"""An approximate IK answer that moves the hand less than this fraction of a requested step
+(of at least ``STALL_MIN_STEP`` m) counts as a failure (:meth:`Controller._stalled`)."""
 MAX_JOINT_STEP = 0.05
 """Largest joint motion (rad) in one step: the IK never jumps across the workspace."""
 TOP_CANDIDATES = 3
@@ -139,7 +143,8 @@ class Controller:
             target = commanded
         t3 = clock()
         target = self._limit_frame(target, dt, events)
-        self._move_to(target, events)
+        if not self._move_to(target, events, hold=result is None) and result is not None:
+            self._yield_to_user(commanded, events)
         t4, c4 = clock(), cpu()
         if result is not None:
             self._run_skills(result, events)
@@ -302,24 +307,54 @@ class Controller:
         events += [e.to_dict() for e in clamp_events]
         return frame
 
-    def _move_to(self, target: Array, events: list[dict[str, Any]]) -> None:
+    def _yield_to_user(self, commanded: Array, events: list[dict[str, Any]]) -> None:
+        """The activity's frame is out of the arm's reach (IK failed): the user's own
+        translation, at the hand's current orientation, instead — else hold.
+
+        An arm pinned at a joint limit by a constraint's orientation (a wrist at 2.97 rad,
+        turned toward a side grasp) could not even back away while the constraint kept asking
+        for the same turn: holding made it stuck for good. Moving as the user commands, without
+        the turn, lets them back off and come in again."""
+        frame = np.array(self.ee, dtype=float)
+        frame[:3, 3] = commanded[:3, 3]
+        frame, clamp_events = self.frame_filter.clamp_to_workspace(frame, self.t)
+        events += [e.to_dict() for e in clamp_events]
+        if self._move_to(frame, events, hold=True):
+            events.append({"kind": "assistance_yielded", "t": self.t})
+
+    def _stalled(self, target: Array, q: Array) -> bool:
+        """Whether an approximate IK answer leaves the hand where it is: a joint at its limit
+        takes none of the requested motion, yet the residual stays within the 2 mm that an
+        approximate answer may have — followed, it would hold the hand there for good."""
+        wanted = target[:3, 3] - self.ee[:3, 3]
+        n = float(np.linalg.norm(wanted))
+        if n < STALL_MIN_STEP:
+            return False
+        got = self.kin.fk(clamp_joint_step(self.q, q, MAX_JOINT_STEP))[:3, 3] - self.ee[:3, 3]
+        return float(got @ wanted) < STALL_FRACTION * n * n
+
+    def _move_to(self, target: Array, events: list[dict[str, Any]], hold: bool = True) -> bool:
+        """Move the arm toward ``target`` by IK; False when the IK failed (an ``ik_failure``
+        event; with ``hold`` the safety layer holds the arm)."""
         if bool((np.abs(target - self.ee) <= 1e-12 + 1e-5 * np.abs(self.ee)).all()):
-            return  # np.allclose(target, ee, atol=1e-12) for finite frames, without its overhead
+            return True  # np.allclose(target, ee, atol=1e-12) for finite frames, without its overhead
         result = self.kin.ik(target, seed=self.q, restarts=False)
         close_enough = (result.position_error <= IK_ACCEPT_POSITION
                         and result.rotation_error <= IK_ACCEPT_ROTATION)
-        if not result.success and close_enough:
+        if not result.success and close_enough and not self._stalled(target, result.q):
             events.append({"kind": "ik_approximate", "t": self.t,
                            "position_error": float(result.position_error)})
         elif not result.success:
-            self.command_filter.hold(self.t, "ik_failure")
+            if hold:
+                self.command_filter.hold(self.t, "ik_failure")
             events.append({"kind": "ik_failure", "t": self.t, "message": result.message,
                            "position_error": float(result.position_error)})
-            return
+            return False
         q = clamp_joint_step(self.q, result.q, MAX_JOINT_STEP)
         self.sim.set_joint_targets(q)
         self.q = q
         self.ee = self.kin.fk(q)
+        return True
 
     # ------------------------------------------------------------------- skills
     def _run_skills(self, result: StepResult, events: list[dict[str, Any]]) -> None:

@@ -21,6 +21,9 @@ from care_kb.kb import CARE, KnowledgeBase
 
 Array = np.ndarray
 Check = Callable[[KnowledgeBase, Any], bool]
+PATIENCE = 3.0
+"""Seconds a person reaching for a grasp pushes on a hand that does not move before backing
+off and trying again (``SubGoal.patience``)."""
 Goal = Callable[[Observation], Array]
 
 
@@ -110,7 +113,7 @@ def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
         SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
                 label="in front of bottle"),
         SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
-                label="reach bottle"),
+                patience=PATIENCE, label="reach bottle"),
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.10], latch=True, tolerance=0.02, dwell=0.1,
                 label="lift"),
         # A person watches the bottle, not the palm: it goes over its spot, then down.
@@ -138,13 +141,13 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
         SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
                 label="in front of bottle"),
         SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
-                label="reach bottle"),
+                patience=PATIENCE, label="reach bottle"),
         # Well clear of the desk (the autonomous lift stops at the place clearance).
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.12], latch=True, tolerance=0.02,
                 dwell=0.1, label="lift"),
         # The bottle's mouth toward the bowl and on past it: the pour's angle comes from the
         # command's progress toward the bowl (pour.py), so a person keeps pushing that way.
-        SubGoal(_pour_toward(kb, "bottle", "bowl"), tolerance=0.001,
+        SubGoal(_pour_toward(kb, "bottle", "bowl"), latch=True, tolerance=0.001,
                 done=_filled("bowl"), timeout=40.0, label="pour into bowl"),
         SubGoal(_carried_to("bottle", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
                 label="carry back"),
@@ -155,24 +158,22 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
 
 def _pour_toward(kb: KnowledgeBase, source: str, goal: str, past: float = 0.20) -> Goal:
     """Where a person pouring heads: the mouth of the held ``source`` over ``goal`` and on,
-    ``past`` beyond it along the line they saw from the mouth to the goal when they set off,
-    at the mouth's height then (at least 15 cm above the goal). They steer the mouth, not the
-    palm: the hand target follows the mouth's offset from the hand as the bottle tilts."""
+    ``past`` beyond it along the line they see from the mouth to the goal, at the mouth's
+    height (at least 15 cm above the goal). The hand target carries the mouth's offset from
+    the hand as it is when they set off (the sub-goal latches it: following the offset as the
+    bottle tilts made 5 of 20 placements miss the bowl, against 2 latched)."""
     toolframe = kb.relative_pose(source, CARE.toolframe)
     assert toolframe is not None
-    aim: list[Array] = []  # fixed when they set off
 
     def target(o: Observation) -> Array:
         mouth = (np.asarray(o.objects[source]) @ toolframe)[:3, 3]
-        if not aim:
-            centre = o.position_of(goal)
-            on = centre - mouth
-            on[2] = 0.0
-            n = float(np.linalg.norm(on))
-            point = centre + (past * on / n if n > 1e-6 else np.zeros(3))
-            point[2] = max(mouth[2], centre[2] + 0.15)
-            aim.append(point)
-        return aim[0] - (mouth - np.asarray(o.ee_position, dtype=float))
+        centre = o.position_of(goal)
+        on = centre - mouth
+        on[2] = 0.0
+        n = float(np.linalg.norm(on))
+        aim = centre + (past * on / n if n > 1e-6 else np.zeros(3))
+        aim[2] = max(mouth[2], centre[2] + 0.15)
+        return aim - (mouth - o.ee_position)
 
     return target
 
@@ -214,7 +215,8 @@ def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
     blade = _tool_at  # shorthand
     return [
         SubGoal(_point_in("wiper", kb.grasps("wiper")[0].frame[:3, 3] - [0.0, 0.0, 0.08]),
-                tolerance=0.005, done=_holding("wiper"), label="reach wiper"),
+                tolerance=0.005, done=_holding("wiper"), patience=PATIENCE,
+                label="reach wiper"),
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.15], latch=True, tolerance=0.02, dwell=0.1,
                 label="lift"),
         SubGoal(blade(kb, "wiper", _point_in("window", left + 0.15 * toward_robot)), tolerance=0.02,
@@ -258,7 +260,8 @@ def _drawer_goals(kb: KnowledgeBase) -> list[SubGoal]:
     return [
         SubGoal(at(handle + 0.22 * out), tolerance=0.03, dwell=0.1, skip=_holding("drawer"),
                 label="in front of handle"),
-        SubGoal(at(handle + 0.06 * out), tolerance=0.003, done=_holding("drawer"), label="reach handle"),
+        SubGoal(at(handle + 0.06 * out), tolerance=0.003, done=_holding("drawer"),
+                patience=PATIENCE, label="reach handle"),
         SubGoal(at(beyond), tolerance=0.003, done=lambda o: _seen(o, "open", "drawer"), timeout=30.0,
                 label="pull open"),
         SubGoal(lambda o: o.ee_position + [-0.10, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),

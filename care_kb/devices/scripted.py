@@ -52,6 +52,9 @@ class SubGoal:
     * ``skip`` — optional predicate on the observation that makes the sub-goal moot: a person
       lining the hand up in front of a bottle who finds it already in hand moves on (recorded
       as ``"skipped"``).
+    * ``patience`` — optional seconds: when the hand has not moved 5 mm in this long while the
+      person is commanding toward the target (the arm held: an IK limit, a contact), they back
+      off for :data:`BACK_OFF_SECONDS`, straight away from the target, and try again.
     * ``timeout`` — give up after this many seconds and move on (recorded as ``"timeout"``).
     * ``label`` — a name for reports.
     """
@@ -62,8 +65,15 @@ class SubGoal:
     latch: bool = False
     done: Callable[[Observation], bool] | None = None
     skip: Callable[[Observation], bool] | None = None
+    patience: float | None = None
     timeout: float | None = None
     label: str = ""
+
+
+BACK_OFF_SECONDS = 1.0
+"""How long a person whose hand is stuck (``SubGoal.patience``) backs off before retrying."""
+STUCK_DISTANCE = 0.005
+"""The hand counts as stuck while it stays within this distance (m)."""
 
 
 @dataclass
@@ -188,6 +198,8 @@ class ScriptedOperator(InputDevice):
         self._wrong_until = -math.inf
         self._wrong_dir = np.zeros(6)
         self.history: list[SubGoalRecord] = []
+        self._anchor: tuple[float, npt.NDArray[np.float64]] | None = None  # (since, where)
+        self.back_offs = 0
 
     # -- what the person sees ------------------------------------------------------------------
 
@@ -228,10 +240,22 @@ class ScriptedOperator(InputDevice):
             )
         )
         self._index += 1
+        self._anchor = None
         self._started = None
         self._latched = None
         self._inside_since = None
         self._arrived = False
+
+    def _stuck(self, now: float, ee: npt.NDArray[np.float64], patience: float) -> bool:
+        """Whether the hand has stayed within :data:`STUCK_DISTANCE` for ``patience`` seconds
+        (then the clock restarts, so a back-off is followed by a fresh try)."""
+        if self._anchor is None or float(np.linalg.norm(ee - self._anchor[1])) > STUCK_DISTANCE:
+            self._anchor = (now, ee.copy())
+            return False
+        if now - self._anchor[0] >= patience:
+            self._anchor = None
+            return True
+        return False
 
     def _target_of(self, goal: SubGoal, obs: Observation) -> npt.NDArray[np.float64]:
         if callable(goal.target):
@@ -319,6 +343,11 @@ class ScriptedOperator(InputDevice):
         self._arrived = False
         self._inside_since = None
 
+        if goal.patience is not None and dist > goal.tolerance and self._stuck(now, ee, goal.patience):
+            self._wrong_dir = np.zeros(6)
+            self._wrong_dir[:3] = -err_p / dist
+            self._wrong_until = now + BACK_OFF_SECONDS
+            self.back_offs += 1
         out = np.zeros(6)
         if dist > 1e-12 and (goal.done is not None or dist > goal.tolerance):
             speed = min(p.max_speed, max(p.min_speed, p.gain * dist))

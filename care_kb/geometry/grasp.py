@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._util import EPS, Array, cross3, dot3, norm3, point, pose, reject, reject3, sub3, unit, unit3, vec3
-from .se3 import invert, make_pose, rotate_about_line, rotation_angle
+from .se3 import invert, make_pose, rodrigues_unit, rotation_angle
 
 __all__ = [
     "GRASP_ROTATION_WEIGHT",
@@ -87,14 +87,21 @@ class SymmetricGrasp:
         self.axis = np.array(self._a)
         self._g_perp = reject3(sub3(self.grasp[:3, 3].tolist(), self._o), self._a)
         self._g_on_axis = norm3(self._g_perp) < EPS
+        # rotate_about_line(grasp, origin, axis, angle), its constant parts done once
+        self._turn_axis = unit3(self._a, "axis")
+        self._arm = self.grasp[:3, 3] - self.origin
 
     def toward(self, ee_pose: npt.ArrayLike) -> Array:
         """The grasp turned about the axis towards the hand at ``ee_pose`` (pose or position)."""
         e_perp = reject3(sub3(point(ee_pose, "ee_pose").tolist(), self._o), self._a)
         if self._g_on_axis or norm3(e_perp) < EPS:
             return self.grasp.copy()
-        return rotate_about_line(self.grasp, self.origin, self.axis,
-                                 _azimuth(self._a, self._g_perp, e_perp))
+        x, y, z = self._turn_axis
+        R = rodrigues_unit(x, y, z, _azimuth(self._a, self._g_perp, e_perp))
+        out = np.eye(4)
+        out[:3, :3] = R @ self.grasp[:3, :3]
+        out[:3, 3] = R @ self._arm + self.origin
+        return out
 
 
 def symmetric_grasp(

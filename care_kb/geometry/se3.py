@@ -215,6 +215,12 @@ def rodrigues(axis: npt.ArrayLike, theta: float) -> Array:
     prints ``− z·sθ``, which is not a rotation). `axis_angle_pose` is the 4×4 form ``m``.
     """
     x, y, z = unit3(vec3(axis, "axis").tolist(), "axis")
+    return rodrigues_unit(x, y, z, theta)
+
+
+def rodrigues_unit(x: float, y: float, z: float, theta: float) -> Array:
+    """`rodrigues` about an axis ``(x, y, z)`` already normalised (by :func:`unit3`), for
+    callers that turn about one axis many times."""
     c, s = math.cos(theta), math.sin(theta)
     C = 1.0 - c
     return np.array(

@@ -28,7 +28,7 @@ from care_kb.control.candidates import CandidateCache
 from care_kb.control.report import CandidateReport, IntentionReport, StepReport
 from care_kb.control.safety import SafetyFilter, SafetyLimits, clamp_joint_step, frame_twist
 from care_kb.control.worldview import SimWorldView
-from care_kb.geometry import apply_twist
+from care_kb.geometry import apply_twist, symmetric_grasp
 from care_kb.inference import Belief, Candidate, IntentionEngine, Motion, PosteriorParams
 from care_kb.inference.posterior import key_of
 from care_kb.kb import CARE, KnowledgeBase
@@ -402,13 +402,20 @@ class Controller:
             self._apply_matching(held, ("place", "open-drawer", "close-drawer", "open-door"), events)
 
     def _object_at_hand(self) -> str | None:
+        """The graspable object with a grasp within :data:`DIRECT_GRASP_REACH` of the hand; for
+        an object symmetric about an axis (a bottle) its grasps turned about it toward the hand
+        (``symmetric_grasp``): a bottle turned on its axis looks the same, so a person takes it
+        from any side."""
         best, best_d = None, DIRECT_GRASP_REACH
         for name in self.sim.objects:
             if not self.kb.is_a(name, CARE.Graspable):
                 continue
             pose = self.sim.object_pose(name)
+            axis = self.kb.relative_vector(name, CARE.symmetryAxis)
             for grasp in self.kb.grasps(name):
-                d = float(np.linalg.norm((pose @ grasp.frame)[:3, 3] - self.ee[:3, 3]))
+                frame = (pose @ grasp.frame if axis is None
+                         else symmetric_grasp(pose, grasp.frame, self.ee, axis))
+                d = float(np.linalg.norm(frame[:3, 3] - self.ee[:3, 3]))
                 if d < best_d:
                     best, best_d = name, d
         return best

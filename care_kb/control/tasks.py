@@ -95,7 +95,7 @@ PLACED_WITHIN = 0.03
 """The bottle counts as put at its spot within this horizontal distance (m)."""
 
 
-def _pick_place_spot(kb: KnowledgeBase, start: Callable[[str], Array]) -> Array:
+def pick_place_spot(kb: KnowledgeBase, start: Callable[[str], Array]) -> Array:
     """Where the bottle goes, from the objects' start poses (``start(name)``, 4×4)."""
     here = start("bottle")[:3, 3]
     others = [start(o)[:3, 3] for o in kb.instances(CARE.Portable) if o != "bottle"]
@@ -108,7 +108,7 @@ def _pick_place_spot(kb: KnowledgeBase, start: Callable[[str], Array]) -> Array:
 
 
 def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
-    spot = _pick_place_spot(kb, kb.pose)
+    spot = pick_place_spot(kb, kb.pose)
     return [
         SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
                 label="in front of bottle"),
@@ -128,7 +128,7 @@ def _pick_place_done(kb: KnowledgeBase, sim: Any) -> bool:
     free = kb.value("robot_arm", CARE.free) is True
     on_desk = free and (kb.iri("bottle"), CARE.on, kb.iri("desk")) in kb.graph
     pose = sim.object_pose("bottle")
-    spot = _pick_place_spot(kb, lambda name: sim.start_poses[name])
+    spot = pick_place_spot(kb, lambda name: sim.start_poses[name])
     at_spot = float(np.hypot(*(pose[:2, 3] - spot[:2]))) < PLACED_WITHIN
     upright = pose[2, 2] > 0.99
     return bool(on_desk and at_spot and upright and sim.bound is None)

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from care_kb.control.tasks import _pick_place_spot
+from care_kb.control.tasks import pick_place_spot
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import SubGoal
 from care_kb.errors import UserError
@@ -137,7 +137,7 @@ def pick_place_goals(kb: KnowledgeBase) -> list[DirectGoal]:
     """Pick the bottle and put it down 12 cm to the freer side (``tasks.py``'s pick-place)."""
     goals, _ = _pick(kb, "bottle")
     spot = kb.pose("bottle")
-    spot[:2, 3] = _pick_place_spot(kb, kb.pose)[:2]
+    spot[:2, 3] = pick_place_spot(kb, kb.pose)[:2]
     return goals + _put_down("bottle", spot)
 
 

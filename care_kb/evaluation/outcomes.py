@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from care_kb.control.tasks import PLACED_WITHIN, _pick_place_spot
+from care_kb.control.tasks import PLACED_WITHIN, pick_place_spot
 from care_kb.errors import UserError
 from care_kb.geometry import tilt_angle
 from care_kb.kb import CARE, KnowledgeBase
@@ -116,7 +116,7 @@ class PickPlaceJudge(Judge):
     task = "pick-place"
 
     def __init__(self, kb: KnowledgeBase) -> None:
-        self.spot = _pick_place_spot(kb, kb.pose)
+        self.spot = pick_place_spot(kb, kb.pose)
         self.rests = _RestsOn(kb, "desk")
         self.held = False
         self.miss = math.inf

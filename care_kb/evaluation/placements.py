@@ -57,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from care_kb.control.tasks import _pick_place_spot
+from care_kb.control.tasks import pick_place_spot as task_spot
 from care_kb.errors import UserError
 from care_kb.geometry import invert, make_pose, pour_axis, rot_z, rotate_about_line, symmetric_grasp
 from care_kb.kb import CARE, KnowledgeBase
@@ -286,7 +286,7 @@ def pick_place_spot(kb: KnowledgeBase, bottle: Array, bowl: Array) -> Array:
     """Where pick-place puts the bottle down (``care_kb.control.tasks``' rule: 12 cm to the
     freer side), as a pose, with the bottle at ``bottle`` and the bowl at ``bowl``."""
     poses = {"bottle": bottle, "bowl": bowl}
-    spot = _pick_place_spot(kb, lambda name: poses.get(name, kb.pose(name)))
+    spot = task_spot(kb, lambda name: poses.get(name, kb.pose(name)))
     return pose_at(float(spot[0]), float(spot[1]), float(bottle[2, 3]))
 
 

@@ -40,6 +40,7 @@ HOLD_PREDICATE = "bound"
 MANIPULATOR_TYPE = "manipulator"
 
 _WORLD = str(WORLD)
+_POSE = CARE.pose  # a Namespace attribute builds a new URIRef each time it is read
 _POSE_VALUES = frozenset({CARE.x, CARE.y, CARE.z, CARE.qx, CARE.qy, CARE.qz, CARE.qw})
 
 
@@ -55,16 +56,17 @@ def moved_objects(kb: KnowledgeBase, change: Change) -> set[str]:
     """Objects whose pose the change replaced or edited."""
     moved: set[str] = set()
     nodes: set[BNode] = set()  # pose nodes edited in place: each looked up once
+    pose = _POSE
     for triples in (change.added, change.removed):
         for s, p, _ in triples:
-            if p == CARE.pose:
+            if p == pose:
                 name = _name(s)
                 if name is not None:
                     moved.add(name)
             elif p in _POSE_VALUES and isinstance(s, BNode):
                 nodes.add(s)
     for node in nodes:
-        for owner in kb.graph.subjects(CARE.pose, node):
+        for owner in kb.graph.subjects(pose, node):
             name = _name(owner)
             if name is not None:
                 moved.add(name)
@@ -259,7 +261,7 @@ class LiveGraph:
         edited: set[str] = set()
         class_edit = False
         for s, p, _ in (*change.added, *change.removed):
-            if p in self._fact_properties or p == CARE.pose or p in _POSE_VALUES:
+            if p in self._fact_properties or p == _POSE or p in _POSE_VALUES:
                 continue
             n = _name(s)
             if n is not None:

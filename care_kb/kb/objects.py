@@ -55,6 +55,7 @@ def read_vector(graph: Graph, node: Any) -> Array:
 
 _POSE_VALUES = (CARE.x, CARE.y, CARE.z, CARE.qx, CARE.qy, CARE.qz, CARE.qw)
 _POSE_VALUE_SET = frozenset(_POSE_VALUES)
+_POSE, _POSE_CLASS, _DOUBLE = CARE.pose, CARE.Pose, XSD.double  # a Namespace lookup builds a URIRef
 
 
 def pose_values(T: Array) -> list[float]:
@@ -73,7 +74,7 @@ def _rewrite_pose(graph: Graph, subject: Any, values: list[float]) -> bool:
     """Change the literals of ``subject``'s pose node in place to ``values`` (only those that
     differ); False, changing nothing, unless the node is a blank node of this subject alone
     holding exactly a type and the seven values (anything else is replaced whole)."""
-    nodes = list(graph.objects(subject, CARE.pose))
+    nodes = list(graph.objects(subject, _POSE))
     if len(nodes) != 1 or not isinstance(nodes[0], BNode):
         return False
     node = nodes[0]
@@ -82,13 +83,13 @@ def _rewrite_pose(graph: Graph, subject: Any, values: list[float]) -> bool:
         if p in old or (p != RDF.type and p not in _POSE_VALUE_SET):
             return False
         old[p] = o
-    if len(old) != 8 or old[RDF.type] != CARE.Pose:
+    if len(old) != 8 or old[RDF.type] != _POSE_CLASS:
         return False
-    if any(s != subject for s in graph.subjects(CARE.pose, node)):  # shared: replace it
+    if any(s != subject for s in graph.subjects(_POSE, node)):  # shared: replace it
         return False
     for prop, v in zip(_POSE_VALUES, values, strict=True):
         o = old[prop]  # equal to Literal(v) (an xsd:double spelt repr(v)) is common: keep it
-        if not (isinstance(o, Literal) and o.datatype == XSD.double and o.language is None
+        if not (isinstance(o, Literal) and o.datatype == _DOUBLE and o.language is None
                 and str.__eq__(o, repr(v))):
             graph.remove((node, prop, o))
             graph.add((node, prop, Literal(v)))
@@ -110,7 +111,7 @@ POSE_PROPERTIES = frozenset({CARE.pose, CARE.x, CARE.y, CARE.z, CARE.qx, CARE.qy
 
 def _pose_triple(triple: tuple[Any, Any, Any]) -> bool:
     s, p, o = triple
-    return p in POSE_PROPERTIES or (p == RDF.type and o == CARE.Pose and isinstance(s, BNode))
+    return p in POSE_PROPERTIES or (p == RDF.type and o == _POSE_CLASS and isinstance(s, BNode))
 
 
 class ObjectAccess:
@@ -165,12 +166,12 @@ class ObjectAccess:
         names: set[str] = set()
         nodes: set[Any] = set()
         for s, p, _ in change.added | change.removed:
-            if p == CARE.pose and isinstance(s, URIRef) and s.startswith(WORLD):
+            if p == _POSE and isinstance(s, URIRef) and s.startswith(WORLD):
                 names.add(local_name(s))
             elif isinstance(s, BNode):
                 nodes.add(s)
         for node in nodes:  # edited in place, or removed with its link (then named above)
-            for owner in self.graph.subjects(CARE.pose, node):
+            for owner in self.graph.subjects(_POSE, node):
                 if isinstance(owner, URIRef) and owner.startswith(WORLD):
                     names.add(local_name(owner))
         return names

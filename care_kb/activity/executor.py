@@ -106,9 +106,13 @@ class ActivityRunner:
         self._phases: tuple[tuple[BoundConstraint, ...], ...] = (
             resolve_args(context, activity, bindings) if activity is not None else ()
         )
-        for phase in self._phases:  # fail at the start, not mid-activity
-            for bc in phase:
-                registry.get(bc.constraint.type, bc.constraint.function)
+        # Each constraint's function, and each phase's constraints by kind, looked up once:
+        # here, so that a missing function fails at the start, not mid-activity; and the step
+        # asks for them several times per control step. (A registry never replaces a name.)
+        self._fns = {id(bc): registry.get(bc.constraint.type, bc.constraint.function)
+                     for phase in self._phases for bc in phase}
+        self._kinds = [{kind: tuple(bc for bc in phase if bc.constraint.type is kind)
+                        for kind in ConstraintType} for phase in self._phases]
         self.phase = 0
         self.done = False
         self.cancelled = False
@@ -127,11 +131,11 @@ class ActivityRunner:
         st = self._state.get(self.phase)
         return tuple(st.pending) if st else ()
 
-    def _of(self, index: int, kind: ConstraintType) -> list[BoundConstraint]:
-        return [bc for bc in self._phases[index - 1] if bc.constraint.type is kind]
+    def _of(self, index: int, kind: ConstraintType) -> tuple[BoundConstraint, ...]:
+        return self._kinds[index - 1][kind]
 
     def _fn(self, bc: BoundConstraint) -> Callable[..., Any]:
-        return self.registry.get(bc.constraint.type, bc.constraint.function)
+        return self._fns[id(bc)]
 
     def _test(self, index: int) -> bool:
         """Whether phase ``index``'s phase-shift constraints all pass (none: it passes)."""

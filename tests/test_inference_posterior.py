@@ -136,17 +136,22 @@ def centre(kb: KnowledgeBase, name: str) -> np.ndarray:
 
 def test_progress_is_the_distance_gained_toward_the_interaction_point() -> None:
     kb, engine, post = two_cups_symmetric()
-    bottle = kb.pose("bottle")[:3, 3]  # (0.72, 0, 0.72); its centre 0.12 m up (height 0.24)
-    hand = pose_at(bottle + [-0.30, 0.0, 0.12])  # 0.30 m in front of the bottle's centre
-    commanded = pose_at(bottle + [-0.29, 0.0, 0.12])  # 1 cm straight at it
+    # pick's interaction point is the grasp (its last distance test): a bottle is symmetric about
+    # z, so its side grasp (0.10 m from the axis, 0.10 m up) is a circle about (0.72, 0, 0.82)
+    bottle = kb.pose("bottle")[:3, 3]  # (0.72, 0, 0.72)
+    hand = pose_at(bottle + [-0.30, 0.0, 0.10])  # 0.20 m from the circle's nearest point
+    commanded = pose_at(bottle + [-0.29, 0.0, 0.10])  # 1 cm straight at it
     motion = Motion(hand, commanded)
     pick_bottle = named(engine, "(pick bottle desk robot_arm)")
     assert post.model.progress(pick_bottle, motion) == pytest.approx(0.01, abs=1e-12)
-    # a cup's centre (0.84, ±0.18, 0.77): from (0.42, 0, 0.84) to (0.43, 0, 0.84)
-    before = math.dist((0.42, 0.0, 0.84), (0.84, 0.18, 0.77))
-    after = math.dist((0.43, 0.0, 0.84), (0.84, 0.18, 0.77))
+    # a cup's grasp circle: radius 0.10 about (0.84, 0.18, 0.77); from (0.42, 0, 0.82) to (0.43, 0, 0.82)
+    def to_circle(x: float) -> float:
+        radial = math.hypot(0.84 - x, 0.18)
+        return math.hypot(radial - 0.10, 0.82 - 0.77)
+
     pick_left = named(engine, "(pick cup_left desk robot_arm)")
-    assert post.model.progress(pick_left, motion) == pytest.approx(before - after, abs=1e-12)
+    expected = to_circle(0.42) - to_circle(0.43)
+    assert post.model.progress(pick_left, motion) == pytest.approx(expected, abs=1e-12)
     engine.close()
 
 
@@ -274,7 +279,7 @@ def test_priors_come_from_the_focus_nearest_first() -> None:
     kb = KnowledgeBase.from_scene("two_cups_symmetric")
     kb.update("INSERT DATA { care:Cup care:intentionPrior 2.0 . world:cup_left care:intentionPrior 6.0 }")
     engine = IntentionEngine(kb)
-    post = engine.posterior()
+    post = engine.posterior(PosteriorParams(proximity=0.0))
     belief = post.update(engine.candidates(ee=[0.5, 0.0, 0.95]), None, DT)
     p = {str(a): v for a, v in belief.items()}
     # bottle 1 (Bottle: default), cup_right 2 (class), cup_left 6 (instance) → 1/9, 2/9, 6/9
@@ -284,6 +289,20 @@ def test_priors_come_from_the_focus_nearest_first() -> None:
     engine.close()
     with pytest.raises(UserError):
         kb.update("INSERT DATA { world:cup_right care:intentionPrior 0 }")
+
+
+def test_the_proximity_prior_is_the_closest_object_rule_softened() -> None:
+    _kb, engine, _ = two_cups_symmetric()
+    post = engine.posterior(PosteriorParams(proximity=5.0))
+    candidates = engine.candidates(ee=[0.5, 0.05, 0.95])
+    belief = post.update(candidates, None, DT)
+    # p ∝ exp(−5·d): hand-computed from the ranking's distances
+    weights = [math.exp(-5.0 * c.distance) for c in candidates]
+    for c, w in zip(candidates, weights, strict=True):
+        assert belief.probability(c.action) == pytest.approx(w / sum(weights))
+    near, far = candidates[0], candidates[-1]
+    assert math.log(belief.probability(near.action) / belief.probability(far.action)) == pytest.approx(
+        5.0 * (far.distance - near.distance))
 
 
 def test_no_evidence_keeps_the_closest_first() -> None:

@@ -1,22 +1,25 @@
 """Where each candidate is engaged: its *interaction points*, and the progress a command makes.
 
 The posterior (:mod:`.posterior`) scores a command by the progress it makes toward each
-candidate. "Toward" is read from the ODB, not coded per action: an activity's first phase
-starts when a ``distance`` phase-shift test passes — ``distance(mover, target) < threshold``
-— and those two args are the candidate's interaction points:
+candidate. "Toward" is read from the ODB, not coded per action: an activity's phases start
+when their ``distance`` phase-shift tests pass — ``distance(mover, target) < threshold`` — and
+the args of its *last* such test, the one closest to where it acts, are the candidate's
+interaction points:
 
-=================  =====================  ============================
+=================  =====================  ==================================
 action             mover (moves with us)  target (stays)
-=================  =====================  ============================
-pick, grasp        ``ee``                 ``o.distance_point``
+=================  =====================  ==================================
+pick, grasp        ``ee``                 ``o.grasp`` (phase 2: the fixture)
 place              ``o`` (its frame)      ``s.distance_point`` (ROI)
 wipe               ``t.toolframe``        ``s.distance_point`` (ROI)
 pour               ``src.toolframe``      ``goal.pouring_frame``
-=================  =====================  ============================
+=================  =====================  ==================================
 
 An arg is ``ee`` (or a finger: the hand), a parameter (that object's frame), or
 ``param.attribute``: ``distance_point`` (the class's ``get_distance_point``, seen from the
-mover), ``grasp`` (the nearest grasp frame of the set) or any pose-valued class attribute
+mover), ``grasp`` (the nearest grasp of the set; for an object with a ``care:symmetryAxis``,
+the nearest point of each grasp's circle about it, as ``align_grasp`` turns the grasp to face
+the hand) or any pose-valued class attribute
 (``toolframe``, ``pouring_frame``, …; its first value). A mover that is the held object moves
 with the hand; anything else stays where the KB says it is. A surface target is a floor: a
 mover pressed past its plane is as far from it as its projection. An action whose first phase has no
@@ -57,12 +60,12 @@ Array = npt.NDArray[np.float64]
 HAND_FRAMES = frozenset({"ee", "thumb", "forefinger"})
 
 INTERACTIONS_QUERY = """
-SELECT DISTINCT ?action ?mover ?target ?band WHERE {
+SELECT DISTINCT ?action ?order ?mover ?target ?band WHERE {
   ?activity a care:Activity ; care:action ?action .
   OPTIONAL { ?activity care:sweepBand ?band }
   OPTIONAL {
     ?activity care:phase ?phase .
-    ?phase care:order 1 ; care:constraint ?c .
+    ?phase care:order ?order ; care:constraint ?c .
     ?c care:constraintType care:PhaseShift ; care:function "distance" ; care:args ?args .
     ?args rdf:first ?mover ; rdf:rest/rdf:first ?target .
   }
@@ -116,14 +119,14 @@ def read_interactions(
     kb: KnowledgeBase, params: Mapping[str, Sequence[str]], roles: Mapping[str, ActionRoles]
 ) -> dict[str, Interaction]:
     """Every action's interaction points from the ODB (one SPARQL query), fallbacks for the rest."""
-    rows: dict[str, list[tuple[str, str]]] = {}
+    rows: dict[str, list[tuple[int, str, str]]] = {}
     bands: dict[str, float] = {}
     for row in kb.query(INTERACTIONS_QUERY):
-        action, mover, target, band = row  # type: ignore[misc]
+        action, order, mover, target, band = row  # type: ignore[misc]
         name = str(action)
         rows.setdefault(name, [])
-        if mover is not None and target is not None:
-            rows[name].append((str(mover), str(target)))
+        if mover is not None and target is not None and order is not None:
+            rows[name].append((-int(order), str(mover), str(target)))
         if band is not None:
             bands[name] = float(band)
     out: dict[str, Interaction] = {}
@@ -131,7 +134,7 @@ def read_interactions(
         r = roles.get(action) or fallback_roles(action, names)
         band = bands.get(action)
         chosen = None
-        for mover_text, target_text in sorted(rows.get(action, [])):
+        for _, mover_text, target_text in sorted(rows.get(action, [])):  # the last phase first
             mover, target = parse_point(mover_text, names), parse_point(target_text, names)
             if mover is not None and target is not None and target.param is not None:
                 chosen = Interaction(action, mover, target, band)
@@ -232,8 +235,41 @@ class _Roi:
         return (p1[0] + a * u[0] + b * v[0], p1[1] + a * u[1] + b * v[1], p1[2] + a * u[2] + b * v[2])
 
 
-Target = tuple[Vec, ...] | _Roi
-"""A target in the world: fixed points (the nearest is used) or an ROI."""
+@dataclass(frozen=True)
+class _Circles:
+    """Grasps of a symmetric object in the world: circles (centre, unit axis, radius) about
+    its axis, one per grasp; the target is the nearest point of the nearest circle."""
+
+    circles: tuple[tuple[Vec, Vec, float], ...]
+
+    def point(self, q: Sequence[float]) -> Vec:
+        best: Vec | None = None
+        best_d = math.inf
+        for c, a, r in self.circles:
+            d = _sub(q, c)
+            k = _dot(d, a)
+            v = (d[0] - k * a[0], d[1] - k * a[1], d[2] - k * a[2])
+            n = math.sqrt(_dot(v, v))
+            if n < 1e-9:  # on the axis: every point of the circle is as near
+                v, n = _perpendicular(a), 1.0
+            p = (c[0] + r * v[0] / n, c[1] + r * v[1] / n, c[2] + r * v[2] / n)
+            dp = _dot(_sub(p, q), _sub(p, q))
+            if dp < best_d:
+                best, best_d = p, dp
+        assert best is not None
+        return best
+
+
+def _perpendicular(a: Vec) -> Vec:
+    other = (1.0, 0.0, 0.0) if abs(a[0]) < 0.9 else (0.0, 1.0, 0.0)
+    k = _dot(other, a)
+    v = (other[0] - k * a[0], other[1] - k * a[1], other[2] - k * a[2])
+    n = math.sqrt(_dot(v, v))
+    return (v[0] / n, v[1] / n, v[2] / n)
+
+
+Target = tuple[Vec, ...] | _Roi | _Circles
+"""A target in the world: fixed points (the nearest is used), an ROI, or grasp circles."""
 
 
 class InteractionModel:
@@ -245,6 +281,7 @@ class InteractionModel:
         self.points = points
         self.interactions = dict(interactions)
         self._local: dict[tuple[str, str], tuple[Vec, ...] | None] = {}
+        self._axes: dict[str, Vec | None] = {}
         # world targets per (object, attribute), valid while the object's cached pose is the same
         self._world: dict[tuple[str, str], tuple[object, Target | None]] = {}
 
@@ -253,6 +290,8 @@ class InteractionModel:
         names = set(names)
         self._local = {k: v for k, v in self._local.items() if k[0] not in names}
         self._world = {k: v for k, v in self._world.items() if k[0] not in names}
+        for name in names:
+            self._axes.pop(name, None)
 
     # ------------------------------------------------------------------ class data
     def _local_points(self, name: str, attribute: str) -> tuple[Vec, ...] | None:
@@ -272,6 +311,31 @@ class InteractionModel:
             self._local[key] = found
         return self._local[key]
 
+    def _axis(self, name: str) -> Vec | None:
+        """The object's unit symmetry axis in its frame (None: not symmetric)."""
+        if name not in self._axes:
+            axis = None
+            try:
+                v = self.kb.relative_vector(name, CARE.symmetryAxis)
+            except Exception:
+                v = None
+            if v is not None and float(np.linalg.norm(v)) > 1e-9:
+                axis = _vec(np.asarray(v, dtype=float) / float(np.linalg.norm(v)))
+            self._axes[name] = axis
+        return self._axes[name]
+
+    def _grasp_circles(self, pose: Array, local: tuple[Vec, ...], axis: Vec) -> _Circles:
+        T = _rows(pose)
+        R = [row[:3] for row in T[:3]]
+        a_world = (_dot(R[0], axis), _dot(R[1], axis), _dot(R[2], axis))
+        circles = []
+        for g in local:
+            h = _dot(g, axis)
+            radial = (g[0] - h * axis[0], g[1] - h * axis[1], g[2] - h * axis[2])
+            centre = _apply(T, (h * axis[0], h * axis[1], h * axis[2]))
+            circles.append((centre, a_world, math.sqrt(_dot(radial, radial))))
+        return _Circles(tuple(circles))
+
     def _world_target(self, name: str, attribute: str | None) -> Target | None:
         """The target in the world for a still object (cached until it moves)."""
         pose = self.points.pose(name)
@@ -283,7 +347,10 @@ class InteractionModel:
             return cached[1]
         target: Target | None
         local = self._local_points(name, attribute) if attribute not in (None, "distance_point") else None
-        if local is not None:
+        axis = self._axis(name) if attribute == "grasp" else None
+        if local is not None and axis is not None:
+            target = self._grasp_circles(pose, local, axis)
+        elif local is not None:
             T = _rows(pose)
             target = tuple(_apply(T, p) for p in local)
         else:  # the distance point
@@ -337,7 +404,7 @@ class InteractionModel:
 
     @staticmethod
     def _nearest(target: Target, q: Vec) -> Vec:
-        if isinstance(target, _Roi):
+        if isinstance(target, (_Roi, _Circles)):
             return target.point(q)
         if len(target) == 1:
             return target[0]

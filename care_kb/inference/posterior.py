@@ -33,7 +33,13 @@ Dragan's trajectory-so-far term over an exponential window instead of the whole 
 
 **Prior.** ``π_g`` from ``care:intentionPrior`` of the candidate's *focus* object (instance,
 class, superclasses — nearest first, as every attribute; default 1): a class or an instance may
-raise (or lower) the prior of the activities aimed at it.
+raise (or lower) the prior of the activities aimed at it. Times a **proximity** factor
+``exp(−γ·d_g)``, ``d_g`` the candidate's ranking distance (the thesis's closest-object rule,
+softened; ``γ`` = 5 /m: 10 cm nearer is worth 0.5 nats). It is the term Dragan & Srinivasa's
+formula keeps when it is not normalised by the start (``exp(−V_g(U))``): it decides while the
+history says little — the first steps, a person lining up in front of an object or pausing at
+it, two goals in a line — and weighs little against a history that points elsewhere (a straight
+approach is worth ``β·L·Δcos θ``, several nats).
 
 **Posterior.** ``p_g = π_g·exp(E_g) / Σ_h π_h·exp(E_h)`` over the *feasible* candidates only:
 an infeasible action (the full cup, the cereal bowl for water) has probability exactly 0, and
@@ -70,17 +76,21 @@ PRUNE = 1e-9
 @dataclass(frozen=True)
 class PosteriorParams:
     """``beta`` (1/m): rationality — log-odds gained per metre of progress; ``length`` (m): the
-    forgetting length (per metre of commanded hand motion); ``tau`` (s): the forgetting time."""
+    forgetting length (per metre of commanded hand motion); ``tau`` (s): the forgetting time;
+    ``proximity`` (1/m, ≥ 0): the weight of the closest-object prior ``exp(−γ·d)``."""
 
     beta: float = 150.0
     length: float = 0.1
     tau: float = 30.0
+    proximity: float = 5.0
 
     def __post_init__(self) -> None:
         for name in ("beta", "length", "tau"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise UserError(f"posterior: {name} expected a finite number > 0, got {value!r}")
+        if not (math.isfinite(self.proximity) and self.proximity >= 0):
+            raise UserError(f"posterior: proximity expected a finite number >= 0, got {self.proximity!r}")
 
 
 def key_of(action: GroundAction) -> Key:
@@ -211,6 +221,12 @@ class IntentionPosterior:
             value = self._log_prior[focus] = math.log(prior)
         return value
 
+    def _priors(self, candidates: Sequence[Candidate]) -> list[float]:
+        """``log π``: the focus's ``care:intentionPrior`` and the proximity term."""
+        gamma = self.filter.params.proximity
+        return [self.log_prior(c.focus) - (gamma * c.distance if math.isfinite(c.distance) else 0.0)
+                for c in candidates]
+
     def update(self, candidates: Sequence[Candidate], motion: Motion | None, dt: float) -> Belief:
         """One step: the feasible candidates (ranked, nearest first), the commanded motion (None:
         no command — only forgetting), the step's duration."""
@@ -220,7 +236,7 @@ class IntentionPosterior:
         else:
             progress = self.model.progresses(candidates, motion)
             moved = math.dist(motion.hand_now, motion.hand_next)
-        priors = [self.log_prior(c.focus) for c in candidates]
+        priors = self._priors(candidates)
         probs = self.filter.step(keys, progress, dt, moved, priors)
         order = sorted(range(len(candidates)), key=lambda i: -probs[i])  # stable: ties keep ranking
         self.belief = Belief(tuple(candidates[i].action for i in order), tuple(probs[i] for i in order))
@@ -229,7 +245,6 @@ class IntentionPosterior:
     def belief_of(self, candidates: Sequence[Candidate]) -> Belief:
         """The posterior over ``candidates`` from the evidence so far, without a step."""
         keys = [key_of(c.action) for c in candidates]
-        priors = [self.log_prior(c.focus) for c in candidates]
-        probs = self.filter.step(keys, [0.0] * len(keys), 0.0, 0.0, priors)
+        probs = self.filter.step(keys, [0.0] * len(keys), 0.0, 0.0, self._priors(candidates))
         order = sorted(range(len(candidates)), key=lambda i: -probs[i])
         return Belief(tuple(candidates[i].action for i in order), tuple(probs[i] for i in order))

@@ -1,0 +1,496 @@
+"""The inference-accuracy study (issue 8): does the command-history posterior name the action
+the person means, and sooner than the thesis's closest-object rule?
+
+    care-kb eval --tasks inference [--quick] --json
+    result = run(StudyConfig(tasks=("inference",), trials=3))     # an ExtraResult
+
+**Trials.** Per scene a few *intentions* — an action the simulated person means and the
+sub-goals that a person meaning it would go through (pick a cup: straight for its grasp; pour
+into a cup: the bottle's mouth over it and on; put the sponge down: straight down; wipe the
+table: glide down onto it and along). The operator model is
+:class:`care_kb.devices.scripted.ScriptedOperator` with the study's operator parameters, its
+direction noise set to each **noise level** in turn; it is told only its target and sees only
+poses. The session runs in shared mode, so the posterior-driven assistance acts as it would
+for a person. A trial that starts with the bottle in hand gets it there by
+:func:`care_kb.kb.holding.put_in_hand` (15 cm above its spot; the session starts at its grasp).
+
+**The approach** runs from the start until the intended action is done (the object grasped,
+the sponge let go; for a pour: until it pours, its second phase — the bottle's mouth over the
+cup — after which nothing is left to infer), or any other action completes (a wrong one), or
+the operator has finished its sub-goals (the wiping stroke), or the time limit. At every
+step both rules name a candidate, from the same :class:`~care_kb.control.report.StepReport`:
+the **posterior**'s top (``report.posterior``) and the **closest** feasible candidate
+(``report.candidates``, the thesis's ranking, ties by action name).
+
+**Figures** per scene and noise level, each a mean over its trials (all intentions):
+
+* ``posterior_accuracy`` / ``closest_accuracy`` — the fraction of the steps after the first
+  25 % of the approach at which the rule names the intended action;
+* ``posterior_settling_s`` / ``closest_settling_s`` — the median time from the start until
+  the rule names the intended action for good (to the end of the approach); a trial in which
+  it never settles counts as the whole approach; ``*_settled`` — the fraction that settled.
+  The start includes the operator's reaction delay (0.25 s by default: nothing is commanded
+  before it);
+* ``assisted_accuracy`` — the stricter figure: the fraction of the same steps at which the
+  assistance itself serves the intended action (the arbiter selected it, with hysteresis at
+  probability 0.6, or it is engaged), i.e. what the person feels.
+
+Trials are seeded — ``seed·1000 + 10·k + index`` for the ``k``-th intention, the same at every
+noise level (the same person, noisier) — and run in worker processes like the main study.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import statistics
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from care_kb.control.report import StepReport
+from care_kb.control.session import Session, observe
+from care_kb.devices.base import Observation
+from care_kb.devices.scripted import OperatorParams, ScriptedOperator, SubGoal
+from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb.holding import put_in_hand
+
+from .study import ExtraResult, StudyConfig
+
+Array = np.ndarray
+Goal = Callable[[Observation], Array]
+
+DT = 0.01
+NOISE_LEVELS: tuple[float, ...] = (0.1, 0.25, 0.5)
+"""Direction noise of the operator (relative to the unit direction; 0.25 is the default
+person, ≈ 14° of wander)."""
+QUICK_NOISE_LEVELS: tuple[float, ...] = (0.25,)
+DEFAULT_TRIALS = 3
+"""Trials per intention and noise level (the main study's ``--trials`` caps it)."""
+SKIP_FRACTION = 0.25
+"""The first quarter of the approach is not scored: early on, nothing can tell the goals apart."""
+LIFT = 0.15
+"""A trial that starts holding the bottle has it this far (m) above its spot."""
+
+
+# --------------------------------------------------------------------- what a person aims at
+def _grasp_point(kb: KnowledgeBase, name: str) -> Goal:
+    """Where the hand holds the object: its grasp's distance from it, on the side facing the
+    arm's base (the person's side), at the grasp's height."""
+    grasp = kb.grasps(name)[0].frame[:3, 3]
+    reach, height = float(np.hypot(grasp[0], grasp[1])), float(grasp[2])
+    base = kb.pose(kb.instances(CARE.Manipulator)[0])[:3, 3]
+
+    def target(o: Observation) -> Array:
+        p = o.position_of(name)
+        toward = base - p
+        toward[2] = 0.0
+        return p + reach * toward / np.linalg.norm(toward) + np.array([0.0, 0.0, height])
+
+    return target
+
+
+def _carried_to(name: str, where: Callable[[Observation], Array]) -> Goal:
+    """The hand position that puts the held object's frame at ``where(o)``."""
+    return lambda o: where(o) - (o.position_of(name) - np.asarray(o.ee_position, dtype=float))
+
+
+def _pour_toward(kb: KnowledgeBase, source: str, goal: str, past: float = 0.20) -> Goal:
+    """The held bottle's mouth over ``goal`` and on past it, at the mouth's height (at least
+    15 cm above the goal): how a person pours (``care_kb.control.tasks``' pour)."""
+    toolframe = kb.relative_pose(source, CARE.toolframe)
+    assert toolframe is not None
+
+    def target(o: Observation) -> Array:
+        mouth = (np.asarray(o.objects[source]) @ toolframe)[:3, 3]
+        centre = o.position_of(goal)
+        on = centre - mouth
+        on[2] = 0.0
+        n = float(np.linalg.norm(on))
+        aim = centre + (past * on / n if n > 1e-6 else np.zeros(3))
+        aim[2] = max(mouth[2], centre[2] + 0.15)
+        return aim - (mouth - o.ee_position)
+
+    return target
+
+
+def _holding(name: str) -> Callable[[Observation], bool]:
+    return lambda o: o.facts.get("holding") == name
+
+
+def _not_holding(o: Observation) -> bool:
+    return o.facts.get("holding") is None
+
+
+def _filled(name: str) -> Callable[[Observation], bool]:
+    def filled(o: Observation) -> bool:
+        table = o.facts.get("filled")
+        return bool(table.get(name)) if isinstance(table, dict) else False
+
+    return filled
+
+
+# -------------------------------------------------------------------------------- intentions
+@dataclass(frozen=True)
+class Intention:
+    """One thing a person may mean in a scene, and how they go about it."""
+
+    scene: str
+    label: str
+    action: str
+    goals: Callable[[KnowledgeBase], list[SubGoal]]
+    hold: str | None = None
+    seconds: float = 20.0
+    until_phase: int | None = None
+    """The approach ends when the intended activity reaches this phase (None: when it is done)."""
+
+
+def _pick(scene: str, name: str) -> Intention:
+    """Straight for where the hand will hold it (its side facing the person, at grasp height):
+    the pick's own phases turn the hand and guide it in. (The task scripts line the hand up in
+    front of the object first; a detour is no test of which object the person heads for.)"""
+    return Intention(scene, f"pick {name}", f"(pick {name} desk robot_arm)", lambda kb: [
+        SubGoal(_grasp_point(kb, name), tolerance=0.005, done=_holding(name), label=f"reach {name}"),
+    ])
+
+
+def _pour(scene: str, cup: str) -> Intention:
+    return Intention(scene, f"pour into {cup}", f"(pour bottle {cup} water robot_arm)", lambda kb: [
+        SubGoal(_pour_toward(kb, "bottle", cup), latch=True, tolerance=0.001, done=_filled(cup),
+                label=f"pour into {cup}"),
+    ], hold="bottle", until_phase=2)
+
+
+def _place_bottle(scene: str) -> Intention:
+    def goals(kb: KnowledgeBase) -> list[SubGoal]:
+        spot = kb.pose("bottle")[:3, 3] + [-0.06, 0.0, -LIFT]  # back down, a little nearer
+        return [SubGoal(_carried_to("bottle", lambda o: spot - [0.0, 0.0, 0.02]), done=_not_holding,
+                        label="put the bottle down")]
+
+    return Intention(scene, "place bottle", "(place bottle desk robot_arm)", goals, hold="bottle")
+
+
+def _place_sponge(scene: str) -> Intention:
+    def goals(kb: KnowledgeBase) -> list[SubGoal]:
+        top = _table_top(kb)
+        spot = kb.pose("sponge")[:3, 3].copy()
+        spot[2] = top - 0.02
+        return [SubGoal(_carried_to("sponge", lambda o: spot), done=_not_holding, label="put it down")]
+
+    return Intention(scene, "place sponge", "(place sponge table robot_arm)", goals)
+
+
+def _wipe_table(scene: str) -> Intention:
+    """Glide down onto the table and along it — a person wiping lands the sponge moving (the
+    thesis's cue: toward the table, or parallel to it) — then one stroke, pressing lightly."""
+
+    def goals(kb: KnowledgeBase) -> list[SubGoal]:
+        top = _table_top(kb)
+        start = kb.pose("sponge")[:3, 3].copy()
+        land = start + [0.0, 0.22, (top + 0.002) - start[2]]
+        end = start + [0.0, 0.36, (top - 0.01) - start[2]]
+        return [
+            SubGoal(_carried_to("sponge", lambda o: land), tolerance=0.01, label="glide onto it"),
+            SubGoal(_carried_to("sponge", lambda o: end), tolerance=0.02, timeout=10.0, label="stroke"),
+        ]
+
+    return Intention(scene, "wipe table", "(wipe sponge table robot_arm)", goals)
+
+
+def _table_top(kb: KnowledgeBase) -> float:
+    roi = kb.roi("table")
+    assert roi is not None
+    return float((kb.pose("table") @ np.append(roi[0], 1.0))[2])
+
+
+INTENTIONS: dict[str, tuple[Intention, ...]] = {
+    "two_cups_symmetric": (
+        _pour("two_cups_symmetric", "cup_left"), _pour("two_cups_symmetric", "cup_right"),
+        _pick("two_cups_symmetric", "cup_left"), _pick("two_cups_symmetric", "cup_right"),
+        _pick("two_cups_symmetric", "bottle"),
+    ),
+    "two_cups": (
+        _pour("two_cups", "cup_empty"), _place_bottle("two_cups"),
+        _pick("two_cups", "cup_empty"), _pick("two_cups", "cup_full"), _pick("two_cups", "bottle"),
+    ),
+    "sponge_table": (_wipe_table("sponge_table"), _place_sponge("sponge_table")),
+}
+AMBIGUOUS = ("two_cups_symmetric", "two_cups", "sponge_table")
+"""Scenes built to be ambiguous for the closest-object rule (all of them, here)."""
+QUICK_INTENTIONS = {"two_cups_symmetric": ("pour into cup_left", "pick cup_right"),
+                    "two_cups": ("pour into cup_empty",), "sponge_table": ("wipe table", "place sponge")}
+
+
+# ------------------------------------------------------------------------------------ trials
+@dataclass(frozen=True)
+class InferenceSpec:
+    scene: str
+    intention: str
+    noise: float
+    index: int
+    seed: int
+    operator: OperatorParams = field(default_factory=OperatorParams)
+
+    @property
+    def key(self) -> tuple[str, str, float, int]:
+        return self.scene, self.intention, self.noise, self.index
+
+
+@dataclass
+class InferenceTrial:
+    """One approach: both rules' choice at every step, and the figures derived from them."""
+
+    scene: str
+    intention: str
+    action: str
+    noise: float
+    index: int
+    seed: int
+    seconds: float
+    steps: int
+    ended: str  # "engaged", "operator", "time"
+    posterior_accuracy: float
+    closest_accuracy: float
+    assisted_accuracy: float
+    posterior_settling: float | None
+    closest_settling: float | None
+    completed: list[str]
+    wall_seconds: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _intention(scene: str, label: str) -> Intention:
+    return next(i for i in INTENTIONS[scene] if i.label == label)
+
+
+def _session(intention: Intention, seed: int) -> Session:
+    kb = KnowledgeBase.from_scene(intention.scene)
+    if intention.hold is not None:
+        pose = kb.pose(intention.hold)
+        pose[2, 3] += LIFT
+        put_in_hand(kb, intention.hold, pose)
+    return Session(kb, mode="shared", seed=seed, name=intention.scene)
+
+
+def _approach_over(report: StepReport, intention: Intention) -> bool:
+    """The intended activity reached its ``until_phase``, or an action completed, this step."""
+    phase = intention.until_phase
+    if phase is not None and report.activity == intention.action and report.phase >= phase:
+        return True
+    return any(e.get("kind") == "activity_done" for e in report.events)
+
+
+def accuracy(names: Sequence[str], intended: str, skip: float = SKIP_FRACTION) -> float:
+    """The fraction of ``names`` (one a step) after the first ``skip`` of them equal to ``intended``."""
+    start = math.floor(skip * len(names))
+    scored = names[start:]
+    return sum(n == intended for n in scored) / len(scored) if scored else 0.0
+
+
+def settling(names: Sequence[str], times: Sequence[float], intended: str) -> float | None:
+    """The time from which ``names`` is ``intended`` to the end (None: not at the end)."""
+    if not names or names[-1] != intended:
+        return None
+    i = len(names) - 1
+    while i > 0 and names[i - 1] == intended:
+        i -= 1
+    return times[i] - DT if i > 0 else 0.0
+
+
+def run_inference_trial(spec: InferenceSpec) -> InferenceTrial:
+    """One approach of one intention at one noise level (a pure function of ``spec``)."""
+    wall = time.perf_counter()
+    intention = _intention(spec.scene, spec.intention)
+    session = _session(intention, spec.seed)
+    try:
+        params = replace(spec.operator, direction_noise=spec.noise)
+        operator = ScriptedOperator(intention.goals(session.world), seed=spec.seed, params=params, dof="xyz")
+        posterior: list[str] = []
+        closest: list[str] = []
+        assisted: list[str] = []
+        times: list[float] = []
+        ended = "time"
+        completed: list[str] = []
+        while session.t < intention.seconds:
+            now = session.t
+            operator.observe(observe(session), now)
+            report = session.step(operator.read(now), DT)
+            times.append(report.t)
+            posterior.append(report.posterior[0].action if report.posterior else "")
+            closest.append(report.candidates[0].action if report.candidates else "")
+            assisted.append(report.activity or "")
+            completed += [str(e["action"]) for e in report.events if e.get("kind") == "activity_done"]
+            if _approach_over(report, intention):
+                ended = "engaged"
+                break
+            if operator.finished:
+                ended = "operator"
+                break
+        seconds = times[-1] if times else 0.0
+    finally:
+        session.close()
+    return InferenceTrial(
+        spec.scene, spec.intention, intention.action, spec.noise, spec.index, spec.seed,
+        round(seconds, 4), len(times), ended,
+        accuracy(posterior, intention.action), accuracy(closest, intention.action),
+        accuracy(assisted, intention.action),
+        settling(posterior, times, intention.action), settling(closest, times, intention.action),
+        completed, round(time.perf_counter() - wall, 3),
+    )
+
+
+def specs(config: StudyConfig) -> list[InferenceSpec]:
+    """Every trial of the study: scene × intention × noise level × trial."""
+    trials = 1 if config.quick else max(1, min(config.trials, DEFAULT_TRIALS))
+    noises = QUICK_NOISE_LEVELS if config.quick else NOISE_LEVELS
+    out = []
+    k = 0  # the intention's number across scenes: trial seeds differ between intentions and
+    for scene, intentions in INTENTIONS.items():  # trials, and repeat across noise levels
+        for intention in intentions:
+            k += 1
+            if config.quick and intention.label not in QUICK_INTENTIONS.get(scene, ()):
+                continue
+            for noise in noises:
+                for i in range(trials):
+                    seed = config.seed * 1000 + 10 * k + i
+                    out.append(InferenceSpec(scene, intention.label, noise, i, seed, config.operator.params))
+    return out
+
+
+def _safely(spec: InferenceSpec) -> InferenceTrial | tuple[InferenceSpec, str]:
+    try:
+        return run_inference_trial(spec)
+    except Exception:  # reported with the study, not swallowed
+        return spec, traceback.format_exc()
+
+
+def run_trials(config: StudyConfig) -> list[InferenceTrial]:
+    todo = specs(config)
+    order = {s.key: i for i, s in enumerate(todo)}
+    results: list[InferenceTrial] = []
+    errors: list[str] = []
+    workers = max(1, min(config.workers, len(todo)))
+    if workers == 1:
+        outs = [_safely(s) for s in todo]
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(workers) as pool:
+            outs = list(pool.imap_unordered(_safely, todo, chunksize=1))
+    for out in outs:
+        if isinstance(out, InferenceTrial):
+            results.append(out)
+        else:
+            spec, tb = out
+            errors.append(f"inference {spec.scene} / {spec.intention} noise {spec.noise} "
+                          f"trial {spec.index} (seed {spec.seed}):\n{tb}")
+    if errors:
+        raise RuntimeError(f"{len(errors)} inference trial(s) raised:\n" + "\n".join(errors))
+    results.sort(key=lambda r: order[(r.scene, r.intention, r.noise, r.index)])
+    return results
+
+
+# ----------------------------------------------------------------------------------- summary
+def _median_settling(values: Sequence[float | None], durations: Sequence[float]) -> float:
+    """Median settling time; a trial that never settled counts as its whole approach."""
+    times = [v if v is not None else d for v, d in zip(values, durations, strict=True)]
+    return round(statistics.median(times), 3)
+
+
+def summarize(trials: Sequence[InferenceTrial]) -> list[dict[str, Any]]:
+    """One row per scene and noise level (``task`` = ``"inference"``)."""
+    rows = []
+    keys = sorted({(t.scene, t.noise) for t in trials}, key=lambda k: (list(INTENTIONS).index(k[0]), k[1]))
+    for scene, noise in keys:
+        group = [t for t in trials if t.scene == scene and t.noise == noise]
+        durations = [t.seconds for t in group]
+        rows.append({
+            "task": "inference",
+            "scene": scene,
+            "noise": noise,
+            "trials": len(group),
+            "intentions": sorted({t.intention for t in group}),
+            "posterior_accuracy": round(statistics.fmean(t.posterior_accuracy for t in group), 4),
+            "closest_accuracy": round(statistics.fmean(t.closest_accuracy for t in group), 4),
+            "assisted_accuracy": round(statistics.fmean(t.assisted_accuracy for t in group), 4),
+            "posterior_settling_s": _median_settling([t.posterior_settling for t in group],
+                                                     durations),
+            "closest_settling_s": _median_settling([t.closest_settling for t in group], durations),
+            "posterior_settled": round(sum(t.posterior_settling is not None for t in group) / len(group), 4),
+            "closest_settled": round(sum(t.closest_settling is not None for t in group) / len(group), 4),
+            "approach_s": round(statistics.median(durations), 3),
+            "ambiguous": scene in AMBIGUOUS,
+        })
+    return rows
+
+
+def per_intention(trials: Sequence[InferenceTrial]) -> list[dict[str, Any]]:
+    """The same figures per intention (all noise levels together): where each rule goes wrong."""
+    out = []
+    for scene, intentions in INTENTIONS.items():
+        for intention in intentions:
+            group = [t for t in trials if t.scene == scene and t.intention == intention.label]
+            if not group:
+                continue
+            out.append({
+                "scene": scene, "intention": intention.label, "trials": len(group),
+                "posterior_accuracy": round(statistics.fmean(t.posterior_accuracy for t in group), 4),
+                "closest_accuracy": round(statistics.fmean(t.closest_accuracy for t in group), 4),
+                "assisted_accuracy": round(statistics.fmean(t.assisted_accuracy for t in group), 4),
+                "posterior_settling_s": _median_settling([t.posterior_settling for t in group],
+                                                         [t.seconds for t in group]),
+                "closest_settling_s": _median_settling([t.closest_settling for t in group],
+                                                       [t.seconds for t in group]),
+                "ended": {e: sum(t.ended == e for t in group) for e in ("engaged", "operator", "time")},
+            })
+    return out
+
+
+def markdown(rows: Sequence[dict[str, Any]], by_intention: Sequence[dict[str, Any]]) -> str:
+    lines = [
+        "## Inference accuracy (issue 8)",
+        "",
+        "Fraction of the steps after the first 25 % of the approach at which each rule names the "
+        "action the simulated person means; median time until it names it for good (a trial that "
+        "never settles counts as its whole approach). Posterior: the command-history posterior; "
+        "closest: the thesis's closest-object rule, on the same steps.",
+        "",
+        "| scene | noise | trials | posterior | closest | assisted | settling posterior (s) | "
+        "settling closest (s) | approach (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r['scene']} | {r['noise']:.2f} | {r['trials']} | {r['posterior_accuracy']:.1%} | "
+                     f"{r['closest_accuracy']:.1%} | {r['assisted_accuracy']:.1%} | "
+                     f"{r['posterior_settling_s']:.2f} | "
+                     f"{r['closest_settling_s']:.2f} | {r['approach_s']:.2f} |")
+    lines += ["", "| scene | intention | trials | posterior | closest | assisted | settling posterior (s) | "
+              "settling closest (s) |", "|---|---|---|---|---|---|---|---|"]
+    for r in by_intention:
+        lines.append(f"| {r['scene']} | {r['intention']} | {r['trials']} | {r['posterior_accuracy']:.1%} | "
+                     f"{r['closest_accuracy']:.1%} | {r['assisted_accuracy']:.1%} | "
+                     f"{r['posterior_settling_s']:.2f} | "
+                     f"{r['closest_settling_s']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def run(config: StudyConfig) -> ExtraResult:
+    """The study's entry point for ``care-kb eval --tasks inference`` (``study.EXTRA_STUDIES``)."""
+    wall = time.perf_counter()
+    trials = run_trials(config)
+    rows = summarize(trials)
+    by_intention = per_intention(trials)
+    data = {
+        "noise_levels": list(QUICK_NOISE_LEVELS if config.quick else NOISE_LEVELS),
+        "skip_fraction": SKIP_FRACTION,
+        "summary": rows,
+        "per_intention": by_intention,
+        "trials": [t.to_dict() for t in trials],
+        "wall_seconds": round(time.perf_counter() - wall, 2),
+    }
+    return ExtraResult("inference", rows=rows, markdown=markdown(rows, by_intention), data=data)

@@ -1,0 +1,74 @@
+"""The inference-accuracy study (issue 8): its figures computed by hand, one trial of each of
+the sponge's intentions on the real pipeline, and ``care-kb eval --tasks inference``."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+from care_kb.cli.main import main
+from care_kb.evaluation import inference
+from care_kb.evaluation.inference import InferenceSpec, accuracy, run_inference_trial, settling, summarize
+from care_kb.evaluation.study import StudyConfig
+
+A, B = "(pick a s m)", "(pick b s m)"
+
+
+def test_accuracy_skips_the_first_quarter() -> None:
+    names = [B] * 4 + [A, B, A, A, A, A, B, A]  # 12 steps: the first 3 are not scored
+    assert accuracy(names, A) == pytest.approx(6 / 9)  # scored: B A B A A A A B A
+    assert accuracy([], A) == 0.0
+
+
+def test_settling_is_when_the_rule_names_it_for_good() -> None:
+    times = [0.01 * (i + 1) for i in range(6)]
+    assert settling([B, A, B, A, A, A], times, A) == pytest.approx(0.03)  # from step 4 (t = 0.04 − dt)
+    assert settling([A] * 6, times, A) == 0.0
+    assert settling([A, A, B], times[:3], A) is None
+
+
+@pytest.mark.parametrize("intention", ["place sponge", "wipe table"])
+def test_one_trial_on_the_pipeline(intention: str) -> None:
+    trial = run_inference_trial(InferenceSpec("sponge_table", intention, 0.1, 0, 7))
+    assert trial.steps > 50 and trial.ended in ("engaged", "operator")
+    assert trial.posterior_accuracy >= 0.8
+    # the closest-object rule cannot tell them apart: it names place all along (ties by name)
+    assert trial.closest_accuracy == (1.0 if intention == "place sponge" else 0.0)
+    again = run_inference_trial(InferenceSpec("sponge_table", intention, 0.1, 0, 7))
+    assert again.posterior_accuracy == trial.posterior_accuracy and again.steps == trial.steps
+    row = summarize([trial])[0]
+    assert row["task"] == "inference" and row["scene"] == "sponge_table" and row["noise"] == 0.1
+    assert set(row) >= {"posterior_accuracy", "closest_accuracy", "posterior_settling_s",
+                        "closest_settling_s"}
+
+
+def test_care_kb_eval_tasks_inference(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # one intention, one trial: the command's plumbing, not the figures (BENCHMARKS.md has those)
+    monkeypatch.setattr(inference, "QUICK_INTENTIONS", {"sponge_table": ("place sponge",)})
+    out = tmp_path / "eval"
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout):
+        code = main(["eval", "--tasks", "inference", "--quick", "--out", str(out), "--json",
+                     "--workers", "1"])
+    assert code == 0
+    summary = json.loads(stdout.getvalue().strip().splitlines()[-1])
+    rows = [r for r in summary["summary"] if r["task"] == "inference"]
+    assert [(r["scene"], r["noise"]) for r in rows] == [("sponge_table", 0.25)]
+    assert 0.0 <= rows[0]["posterior_accuracy"] <= 1.0 and rows[0]["closest_accuracy"] == 1.0
+    assert "Inference accuracy" in (out / "report.md").read_text()
+    data = json.loads((out / "results.json").read_text())
+    assert data["extras"]["inference"]["trials"][0]["intention"] == "place sponge"
+
+
+def test_the_study_covers_every_scene_and_noise_level() -> None:
+    specs = inference.specs(StudyConfig(tasks=("inference",), trials=2))
+    scenes = {s.scene for s in specs}
+    assert scenes == {"two_cups_symmetric", "two_cups", "sponge_table"}
+    assert {s.noise for s in specs} == set(inference.NOISE_LEVELS)
+    at = [s for s in specs if s.noise == 0.1]
+    assert len({s.seed for s in at}) == len(at)  # a seed per intention and trial …
+    assert {s.seed for s in at} == {s.seed for s in specs if s.noise == 0.5}  # … at every noise level

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -76,24 +75,27 @@ _IDENTITY.flags.writeable = False
 
 @dataclass
 class _Prepared:
-    key: bytes  # the object pose and axis they were prepared for, bit for bit
     grasps: list[SymmetricGrasp]
     answers: dict[bytes, tuple[int, Array]] = field(default_factory=dict)  # by hand frame
 
 
-_PREPARED: weakref.WeakKeyDictionary[GraspSetArg, _Prepared] = weakref.WeakKeyDictionary()
-"""Per grasp set, its grasps prepared for the last object pose and axis it was asked about,
-with the last few answers by hand frame: an object at rest keeps its pose, and two phase tests
-of a pick ask about the same hand frame every step. Any motion of the object prepares them
-again; any motion of the hand asks anew."""
+_PREPARED: dict[bytes, _Prepared] = {}
+"""Grasp sets prepared for an object pose and axis, keyed by the grasp frames, the pose and the
+axis bit for bit, with the last few answers by hand frame. Several constraints of one pick
+(each with its own grasp-set arg) ask about the same object every step, an object at rest
+keeps its pose, and two of the phase tests ask about the same hand frame: any motion of the
+object prepares it anew, any motion of the hand asks anew. Bounded: cleared at 64 entries."""
 
 
 def _prepared(object_pose: Array, grasps: GraspSetArg, axis: Any) -> _Prepared:
-    key = np.asarray(object_pose, dtype=float).tobytes() + np.asarray(axis, dtype=float).tobytes()
-    entry = _PREPARED.get(grasps)
-    if entry is None or entry.key != key:
-        entry = _Prepared(key, [SymmetricGrasp(object_pose, g, axis) for g in grasps.frames])
-        _PREPARED[grasps] = entry
+    frames = grasps.frames
+    key = b"".join([np.asarray(object_pose, dtype=float).tobytes(), np.asarray(axis, dtype=float).tobytes(),
+                    *(np.asarray(g, dtype=float).tobytes() for g in frames)])
+    entry = _PREPARED.get(key)
+    if entry is None:
+        if len(_PREPARED) >= 64:
+            _PREPARED.clear()
+        entry = _PREPARED[key] = _Prepared([SymmetricGrasp(object_pose, g, axis) for g in frames])
     return entry
 
 

@@ -373,3 +373,18 @@ def _engines() -> dict[str, tuple[IntentionEngine, IntentionPosterior]]:
 
 
 KNOWN = _engines()
+
+
+@settings(max_examples=60, deadline=None)
+@given(vec, vec, vec, st.floats(-1.0, 1.0))
+def test_motion_carries_held_points_rigidly(p: tuple, axis: tuple, shift: tuple, angle: float) -> None:
+    from care_kb.geometry import rodrigues
+
+    hand = pose_at([0.6, 0.1, 0.9])
+    hand[:3, :3] = rodrigues([0.3, -0.2, 0.9], 0.7)
+    commanded = hand.copy()
+    commanded[:3, 3] += 0.01 * np.asarray(shift)
+    if np.linalg.norm(axis) > 1e-3:
+        commanded[:3, :3] = rodrigues(axis, 0.05 * angle) @ hand[:3, :3]
+    expected = (commanded @ np.linalg.inv(hand) @ np.append(p, 1.0))[:3]
+    assert np.allclose(Motion(hand, commanded).carry(p), expected, atol=1e-12)

@@ -195,9 +195,15 @@ class Motion:
         (``C·H⁻¹·p``)."""
         if self._carry is None:
             H, C = self.hand, self.commanded
-            R = [[sum(C[i][k] * H[j][k] for k in range(3)) for j in range(3)] for i in range(3)]
-            t = [C[i][3] - sum(R[i][j] * H[j][3] for j in range(3)) for i in range(3)]
-            self._carry = [R[0] + [t[0]], R[1] + [t[1]], R[2] + [t[2]]]
+            if all(H[i][:3] == C[i][:3] for i in range(3)):  # no turn (rotations off): a shift
+                self._carry = [[1.0, 0.0, 0.0, C[0][3] - H[0][3]], [0.0, 1.0, 0.0, C[1][3] - H[1][3]],
+                               [0.0, 0.0, 1.0, C[2][3] - H[2][3]]]
+            else:
+                R = [[C[i][0] * H[j][0] + C[i][1] * H[j][1] + C[i][2] * H[j][2] for j in range(3)]
+                     for i in range(3)]
+                t = [C[i][3] - (R[i][0] * H[0][3] + R[i][1] * H[1][3] + R[i][2] * H[2][3])
+                     for i in range(3)]
+                self._carry = [R[0] + [t[0]], R[1] + [t[1]], R[2] + [t[2]]]
         return _apply(self._carry, p)
 
 
@@ -243,19 +249,21 @@ class _Circles:
     circles: tuple[tuple[Vec, Vec, float], ...]
 
     def point(self, q: Sequence[float]) -> Vec:
+        qx, qy, qz = q
         best: Vec | None = None
         best_d = math.inf
-        for c, a, r in self.circles:
-            d = _sub(q, c)
-            k = _dot(d, a)
-            v = (d[0] - k * a[0], d[1] - k * a[1], d[2] - k * a[2])
-            n = math.sqrt(_dot(v, v))
+        for (cx, cy, cz), a, r in self.circles:  # plain float arithmetic: it runs every step
+            dx, dy, dz = qx - cx, qy - cy, qz - cz
+            k = dx * a[0] + dy * a[1] + dz * a[2]
+            vx, vy, vz = dx - k * a[0], dy - k * a[1], dz - k * a[2]
+            n = math.sqrt(vx * vx + vy * vy + vz * vz)
             if n < 1e-9:  # on the axis: every point of the circle is as near
-                v, n = _perpendicular(a), 1.0
-            p = (c[0] + r * v[0] / n, c[1] + r * v[1] / n, c[2] + r * v[2] / n)
-            dp = _dot(_sub(p, q), _sub(p, q))
-            if dp < best_d:
-                best, best_d = p, dp
+                (vx, vy, vz), n = _perpendicular(a), 1.0
+            s = r / n
+            px, py, pz = cx + s * vx, cy + s * vy, cz + s * vz
+            d = (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2
+            if d < best_d:
+                best, best_d = (px, py, pz), d
         assert best is not None
         return best
 

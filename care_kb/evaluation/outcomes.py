@@ -142,11 +142,9 @@ class PourJudge(Judge):
         tool = kb.relative_pose("bottle", CARE.toolframe)
         assert tool is not None
         self.tool = tool
-        bowl = kb.pose("bowl")
         bowl_tool = kb.relative_pose("bowl", CARE.toolframe)
         assert bowl_tool is not None
-        self.axis = bowl[:3, 3]
-        self.rim_z = float((bowl @ bowl_tool)[2, 3])
+        self.bowl_tool = bowl_tool
         self.radius = kb.number("bowl", CARE.radius)
         self.rests = _RestsOn(kb, "desk")
         self.held = False
@@ -159,7 +157,11 @@ class PourJudge(Judge):
         self.held = True
         T = sim.object_pose("bottle")
         rim = (T @ self.tool)[:3, 3]
-        over = float(np.linalg.norm(rim[:2] - self.axis[:2])) < self.radius and rim[2] > self.rim_z
+        # Where the bowl is now: a hand passing by may have nudged it, and pouring into the
+        # bowl where it stands is the task.
+        bowl = sim.object_pose("bowl")
+        bowl_rim = (bowl @ self.bowl_tool)[:3, 3]
+        over = float(np.linalg.norm(rim[:2] - bowl[:2, 3])) < self.radius and rim[2] > bowl_rim[2]
         if over:
             tilt = tilt_angle(T)
             self.max_tilt_over = max(self.max_tilt_over, tilt)

@@ -12,8 +12,9 @@ only:
   a KB change), else the end effector, which moves on nearly every step.
 
 So the cache answers again, exactly, while both are unchanged: while something is held the
-ranking is recomputed once per KB change (the simulator's read-back, every 0.1 s), with the
-hand free on every step that moves the hand (then it costs ~0.05 ms). The engine's own
+ranking is recomputed once per KB change (the simulator's read-back, every 0.1 s); with the
+hand free on every step that moves the hand — but only the distances: the feasible set itself
+is a function of the KB alone and is queried again only after a KB change. The engine's own
 ``feasible`` stays uncached: it promises one fresh geometric evaluation per query.
 """
 
@@ -22,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from care_kb.inference import Candidate, IntentionEngine
+from care_kb.symbolic import GroundAction
 
 
 class CandidateCache:
@@ -32,17 +34,23 @@ class CandidateCache:
         self.engine = engine
         self._key: tuple[int, bytes] | None = None
         self._ranked: list[Candidate] = []
+        self._feasible_at: int | None = None  # the KB change count the feasible set is for
+        self._feasible: list[GroundAction] = []
 
     def candidates(self, ee: np.ndarray) -> list[Candidate]:
         engine = self.engine
         if not engine.live.subscribed:  # a graph that does not follow the KB: nothing to key on
             return engine.candidates(ee=ee)
+        events = engine.live.events
         reference = engine.reference_point(ee)
-        key = (engine.live.events, reference.tobytes())
+        key = (events, reference.tobytes())
         if key != self._key:
-            self._ranked = engine.rank(engine.feasible(), reference)
+            if events != self._feasible_at:
+                self._feasible = engine.feasible()
+                self._feasible_at = events
+            self._ranked = engine.rank(self._feasible, reference)
             self._key = key
         return list(self._ranked)
 
     def clear(self) -> None:
-        self._key = None
+        self._key = self._feasible_at = None

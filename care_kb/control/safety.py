@@ -367,14 +367,12 @@ def frame_twist(T_from: npt.ArrayLike, T_to: npt.ArrayLike, dt: float) -> Array:
     B = np.asarray(T_to, dtype=float)
     if A.shape != (4, 4) or B.shape != (4, 4):
         raise ValueError(f"frame_twist: expected two 4x4 poses, got shapes {A.shape} and {B.shape}")
-    out = np.empty(6)
-    out[:3] = (B[:3, 3] - A[:3, 3]) / dt
+    (ax, ay, az), (bx, by, bz) = A[:3, 3].tolist(), B[:3, 3].tolist()  # floats: numpy's arithmetic
+    v = [(bx - ax) / dt, (by - ay) / dt, (bz - az) / dt]
     if not (np.isfinite(A).all() and np.isfinite(B).all()):
-        out[3:] = math.nan
-        return out
-    R = B[:3, :3] @ A[:3, :3].T
-    out[3:] = rotation_vector(R) / dt
-    return out
+        return np.array([*v, math.nan, math.nan, math.nan])
+    wx, wy, wz = rotation_vector(B[:3, :3] @ A[:3, :3].T).tolist()
+    return np.array([*v, wx / dt, wy / dt, wz / dt])
 
 
 def clamp_joint_step(q_now: npt.ArrayLike, q_target: npt.ArrayLike, max_step: float | npt.ArrayLike) -> Array:

@@ -288,11 +288,13 @@ def apply_twist(T: npt.ArrayLike, twist: npt.ArrayLike, dt: float) -> Array:
     if u.shape != (6,):
         raise ValueError(f"twist: expected [vx, vy, vz, wx, wy, wz], got shape {u.shape}")
     out = Tm.copy()
-    out[:3, 3] = Tm[:3, 3] + u[:3] * dt
-    w = u[3:]
-    speed = norm3(w.tolist())
+    vx, vy, vz, *w = u.tolist()  # floats: numpy's arithmetic, without its per-call cost
+    x, y, z = Tm[:3, 3].tolist()
+    out[:3, 3] = [x + vx * dt, y + vy * dt, z + vz * dt]
+    speed = norm3(w)
     if speed >= EPS and dt != 0.0:
-        out[:3, :3] = rodrigues(w, speed * dt) @ Tm[:3, :3]
+        ux, uy, uz = unit3(w, "axis")
+        out[:3, :3] = rodrigues_unit(ux, uy, uz, speed * dt) @ Tm[:3, :3]
     return out
 
 

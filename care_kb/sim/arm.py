@@ -104,8 +104,7 @@ class SimArm:
         qa = self.robot.check_q(np.asarray(q, dtype=float))
         self.q_target = qa.copy()
         if mode == "kinematic":
-            for j, v in zip(self.arm_joints, qa, strict=True):
-                p.resetJointState(self.body, j, float(v), 0.0, physicsClientId=self.client)
+            self._put(self.arm_joints, qa.tolist())
         self._hold()
 
     def set_fingers(self, positions: npt.ArrayLike, mode: Mode) -> None:
@@ -126,9 +125,13 @@ class SimArm:
 
     def enforce(self) -> None:
         """Kinematic mode, after a physics step: back onto the targets, at rest."""
-        for j, v in zip(self.arm_joints + self.finger_joints,
-                        (*self.q_target, *self.finger_target), strict=True):
-            p.resetJointState(self.body, j, float(v), 0.0, physicsClientId=self.client)
+        self._put(self._motors, self.q_target.tolist() + self.finger_target.tolist())
+
+    def _put(self, joints: list[int], values: list[float]) -> None:
+        """Joints at ``values``, at rest, at once: one PyBullet call for all of them (what a
+        ``resetJointState`` per joint does, at a quarter of the cost; this runs twice a step)."""
+        p.resetJointStatesMultiDof(self.body, joints, [[v] for v in values], [[0.0]] * len(joints),
+                                   physicsClientId=self.client)
 
     # -- state -----------------------------------------------------------------------
     def joint_positions(self) -> Array:

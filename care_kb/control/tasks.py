@@ -117,8 +117,9 @@ def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.10], latch=True, tolerance=0.02, dwell=0.1,
                 label="lift"),
         # A person watches the bottle, not the palm: it goes over its spot, then down.
-        SubGoal(_carried_to("bottle", spot + [0.0, 0.0, 0.08]), tolerance=0.01, dwell=0.2, label="carry"),
-        SubGoal(_carried_to("bottle", spot - [0.0, 0.0, 0.02]), done=_not_holding, label="put down"),
+        SubGoal(_carried_to("bottle", spot + [0.0, 0.0, 0.05]), tolerance=0.01, dwell=0.2, label="carry"),
+        # Down onto the spot itself: slowing as it nears the desk, the person corrects sideways.
+        SubGoal(_carried_to("bottle", spot), done=_not_holding, label="put down"),
         SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]
 

@@ -130,3 +130,17 @@ def test_fk_refuses_bad_input(kin: Kinematics) -> None:
     assert np.all(np.isfinite(kin.fk(beyond)))
     with pytest.raises(ValueError, match="unknown frame"):
         kin.frames(np.zeros(7), frames=("nose",))
+
+
+def test_fk_reached_is_fk_bit_for_bit(kin: Kinematics) -> None:
+    """The control loop takes the hand's pose from the IK result it just followed."""
+    rng = np.random.default_rng(3)
+    q = np.array([0.0, 0.4, 0.0, -1.4, 0.0, 0.8, 0.0])  # a bent arm, clear of the limits
+    for _ in range(20):
+        target = kin.fk(q + rng.normal(scale=0.05, size=7))
+        result = kin.ik(target, seed=q, restarts=False)
+        assert result.success and result.pose is not None
+        assert kin.fk_reached(result.q, result).tobytes() == kin.fk(result.q).tobytes()
+        other = result.q + 0.01  # not the configuration it reached: computed afresh
+        assert kin.fk_reached(other, result).tobytes() == kin.fk(other).tobytes()
+        q = result.q

@@ -353,7 +353,7 @@ class Controller:
         q = clamp_joint_step(self.q, result.q, MAX_JOINT_STEP)
         self.sim.set_joint_targets(q)
         self.q = q
-        self.ee = self.kin.fk(q)
+        self.ee = self.kin.fk_reached(q, result)
         return True
 
     # ------------------------------------------------------------------- skills

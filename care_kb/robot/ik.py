@@ -77,6 +77,9 @@ class IKResult:
     restarts: int
     time_ms: float
     message: str
+    pose: np.ndarray | None = None
+    """``ee`` in the base frame at ``q``, from the solver's last forward kinematics (a converged
+    solve computes it anyway); None when not converged."""
 
 
 class IKSolver:
@@ -146,8 +149,9 @@ class IKSolver:
             if cost < best_cost:
                 best_q, best_cost, best_pe, best_re = q, cost, pe, re
             if ok:
+                reached = np.array(self._data.oMf[self._fid].homogeneous)  # FK(q): just computed
                 return IKResult(True, q, pe, re, total_iters, n_restarts,
-                                (time.perf_counter() - t0) * 1e3, "converged")
+                                (time.perf_counter() - t0) * 1e3, "converged", reached)
             if not allow_restarts or time.thread_time() >= deadline:
                 break
             n_restarts += 1

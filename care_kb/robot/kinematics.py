@@ -72,6 +72,14 @@ class Kinematics:
             return self._to_world(np.array(pose.homogeneous), in_base)
         return self.frames(qa, opening, frames=(frame,), in_base=in_base)[frame]
 
+    def fk_reached(self, q: np.ndarray, result: IKResult) -> np.ndarray:
+        """``fk(q)`` (``ee``, world), taken from ``result`` when ``q`` is the configuration it
+        reached: its solver computed that forward kinematics last (the same model, the same
+        arithmetic), and the control loop asks for it right after every solve."""
+        if result.pose is not None and np.array_equal(q, result.q):
+            return self._to_world(result.pose, False)
+        return self.fk(q)
+
     def frames(self, q: np.ndarray | Sequence[float], opening: float | Sequence[float] = 0.0,
                *, frames: Sequence[str] = HAND_FRAMES, in_base: bool = False
                ) -> dict[str, np.ndarray]:

@@ -36,7 +36,7 @@ from care_kb.geometry import (
     upright,
     with_yaw,
 )
-from care_kb.geometry.grasp import APPROACH_CAPTURE
+from care_kb.geometry.grasp import APPROACH_CAPTURE, ARRIVED
 
 # GEOMETRY_EXAMPLES=3000 for a deeper local run; 200 keeps the suite fast.
 EXAMPLES = int(os.environ.get("GEOMETRY_EXAMPLES", "200"))
@@ -190,7 +190,7 @@ def test_plane_projection_on_plane_and_along_normal(t, p1, n):
 @given(points, points, steps)
 def test_fixture_step_never_passes_target(current, target, d):
     dist = float(np.linalg.norm(target - current))
-    assume(dist > 1e-6)
+    assume(dist > ARRIVED)  # arrived: no line to follow (the hand leaves or holds)
     u = (target - current) / dist
     out = fixture_step(current, target, d)
     if d @ u >= 0:
@@ -205,7 +205,7 @@ def test_fixture_step_with_approach_never_passes_target(current, target, d, appr
     # Whatever the approach direction, a command that pushes along it or toward the target
     # stays on the segment to the target: the hand is never pushed through the object.
     dist = float(np.linalg.norm(target - current))
-    assume(dist > 1e-6 and np.linalg.norm(approach) > 1e-6)
+    assume(dist > ARRIVED and np.linalg.norm(approach) > 1e-6)  # arrived: no line to follow
     u = (target - current) / dist
     out = fixture_step(current, target, d, approach=approach)
     if d @ u >= 0 or (d @ approach > 0 and dist < APPROACH_CAPTURE):

@@ -107,4 +107,5 @@ def test_a_pose_write_leaves_other_poses_right(kb: KnowledgeBase) -> None:
     B[0, 3] += 0.03
     kb.set_poses([("bowl", B)])
     assert kb.pose("bowl")[0, 3] == round(float(B[0, 3]), 9)
-    np.testing.assert_array_equal(kb.pose("bottle"), read_pose(kb.graph, kb.graph.value(WORLD.bottle, CARE.pose)))
+    stored = read_pose(kb.graph, kb.graph.value(WORLD.bottle, CARE.pose))
+    np.testing.assert_array_equal(kb.pose("bottle"), stored)

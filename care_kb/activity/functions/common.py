@@ -12,7 +12,7 @@ import numpy as np
 from care_kb.activity.args import DistancePointArg, GraspSetArg, ObjectArg, as_point
 from care_kb.activity.context import ActivityContext
 from care_kb.activity.registry import REGISTRY
-from care_kb.geometry import SymmetricGrasp, closest_grasp, finger_travel, invert
+from care_kb.geometry import SymmetricGrasp, closest_grasp, finger_travel, invert, norm3, sub3
 
 Array = np.ndarray
 Finished = Callable[[ActivityContext, Sequence[Any], Array], bool]
@@ -124,7 +124,7 @@ def distance(ctx: ActivityContext, args: Sequence[Any]) -> float:
         a, b = b, a
     pa = _located(ctx, a, None)
     pb = _located(ctx, b, pa)
-    return float(np.linalg.norm(pa - pb))
+    return norm3(sub3(pa.tolist(), pb.tolist()))  # np.linalg.norm(pa − pb), in floats
 
 
 @REGISTRY.phase_shift("finger_distance")

@@ -302,16 +302,18 @@ def rotation_vector(R: npt.ArrayLike) -> Array:
     """Axis·angle (the log map) of a rotation matrix or pose, angle in [0, π].
 
     Near π the antisymmetric part vanishes, so the axis comes from the symmetric part, signed
-    to agree with what is left of the antisymmetric part.
+    to agree with what is left of the antisymmetric part. The angle is ``atan2(2 sin θ,
+    2 cos θ)`` from the antisymmetric part and the trace, not ``acos`` of the trace: near the
+    identity ``acos`` loses half the digits (a matrix 1e-16 off the identity gave 1.5e-8 rad,
+    and a pour in phase 2 drifted under a zero command).
     """
     M = np.asarray(R, dtype=float)[:3, :3]
     (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = M.tolist()
-    c = max(-1.0, min(1.0, 0.5 * ((m00 + m11 + m22) - 1.0)))
-    angle = math.acos(c)
-    if angle < 1e-12:
-        return np.zeros(3)
     ax, ay, az = m21 - m12, m02 - m20, m10 - m01
     s = math.sqrt(ax * ax + ay * ay + az * az)
+    angle = math.atan2(s, (m00 + m11 + m22) - 1.0)
+    if angle < 1e-12:
+        return np.zeros(3)
     if angle <= math.pi - 1e-6 and s >= 1e-9:
         return np.array([ax / s * angle, ay / s * angle, az / s * angle])
     axis = np.array([ax, ay, az])  # near a half turn: the axis from the symmetric part

@@ -148,7 +148,7 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
                 dwell=0.1, label="lift"),
         # The bottle's mouth toward the bowl and on past it: the pour's angle comes from the
         # command's progress toward the bowl (pour.py), so a person keeps pushing that way.
-        SubGoal(_pour_toward(kb, "bottle", "bowl"), latch=True, tolerance=0.001,
+        SubGoal(pour_toward(kb, "bottle", "bowl"), latch=True, tolerance=0.001,
                 done=_filled("bowl"), timeout=40.0, label="pour into bowl"),
         SubGoal(_carried_to("bottle", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
                 label="carry back"),
@@ -157,7 +157,7 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
     ]
 
 
-def _pour_toward(kb: KnowledgeBase, source: str, goal: str, past: float = 0.20) -> Goal:
+def pour_toward(kb: KnowledgeBase, source: str, goal: str, past: float = 0.20) -> Goal:
     """Where a person pouring heads: the mouth of the held ``source`` over ``goal`` and on,
     ``past`` beyond it along the line they see from the mouth to the goal, at the mouth's
     height (at least 15 cm above the goal). The hand target carries the mouth's offset from
@@ -202,15 +202,23 @@ def _tool_at(kb: KnowledgeBase, tool: str, where: Goal) -> Goal:
     return target
 
 
-def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
+def wipe_stroke(kb: KnowledgeBase, window: Array | None = None) -> tuple[Array, Array, Array]:
+    """``(left, right, toward_robot)``: the two ends of the stroke across the window's glass
+    and the glass's normal on the arm's side, in the window's frame, or in the world with the
+    window at pose ``window``. The stroke runs across the middle, 60 % of the way up."""
     roi = kb.roi("window")
     assert roi is not None
-    p1, p2, p3 = roi
-    centre = p1 + 0.5 * (p2 - p1) + 0.6 * (p3 - p1)
+    W = np.eye(4) if window is None else np.asarray(window, dtype=float)
+    p1, p2, p3 = ((W @ np.append(p, 1.0))[:3] for p in roi)
     normal = np.cross(p2 - p1, p3 - p1)
     normal /= np.linalg.norm(normal)
-    toward_robot = -normal if normal[0] > 0 else normal  # the ROI is on the window's -x face
-    left, right = centre - 0.25 * (p2 - p1), centre + 0.25 * (p2 - p1)
+    toward_robot = -normal if (W[:3, :3].T @ normal)[0] > 0 else normal  # the ROI: the -x face
+    centre = p1 + 0.5 * (p2 - p1) + 0.6 * (p3 - p1)
+    return centre - 0.25 * (p2 - p1), centre + 0.25 * (p2 - p1), toward_robot
+
+
+def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
+    left, right, toward_robot = wipe_stroke(kb)
     home = kb.pose("wiper")[:3, 3].copy()
     into = -0.02 * toward_robot  # a person presses lightly into the glass as they sweep
     blade = _tool_at  # shorthand

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from care_kb.control.tasks import pick_place_spot
+from care_kb.control.tasks import pick_place_spot, wipe_stroke
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import SubGoal
 from care_kb.errors import UserError
@@ -173,15 +173,9 @@ def wipe_goals(kb: KnowledgeBase) -> list[DirectGoal]:
     goals, _ = _pick(kb, "wiper")
     home = kb.pose("wiper")
     window = kb.pose("window")
-    roi = kb.roi("window")
     tool = kb.relative_pose("wiper", CARE.toolframe)
-    assert roi is not None and tool is not None
-    p1, p2, p3 = ((window @ np.append(p, 1.0))[:3] for p in roi)
-    normal = np.cross(p2 - p1, p3 - p1)
-    normal /= np.linalg.norm(normal)
-    toward_robot = -normal if (window[:3, :3].T @ normal)[0] > 0 else normal  # ROI: the -x face
-    centre = p1 + 0.5 * (p2 - p1) + 0.6 * (p3 - p1)
-    left, right = centre - 0.25 * (p2 - p1), centre + 0.25 * (p2 - p1)
+    assert tool is not None
+    left, right, toward_robot = wipe_stroke(kb, window)
     flat = window[:3, :3]  # the wiper's edge (its +x end) square to the glass
 
     def edge_at(point: Array) -> Array:

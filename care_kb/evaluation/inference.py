@@ -54,6 +54,7 @@ import numpy as np
 
 from care_kb.control.report import StepReport
 from care_kb.control.session import Session, observe
+from care_kb.control.tasks import pour_toward
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import OperatorParams, ScriptedOperator, SubGoal
 from care_kb.kb import CARE, KnowledgeBase
@@ -99,25 +100,6 @@ def _carried_to(name: str, where: Callable[[Observation], Array]) -> Goal:
     return lambda o: where(o) - (o.position_of(name) - np.asarray(o.ee_position, dtype=float))
 
 
-def _pour_toward(kb: KnowledgeBase, source: str, goal: str, past: float = 0.20) -> Goal:
-    """The held bottle's mouth over ``goal`` and on past it, at the mouth's height (at least
-    15 cm above the goal): how a person pours (``care_kb.control.tasks``' pour)."""
-    toolframe = kb.relative_pose(source, CARE.toolframe)
-    assert toolframe is not None
-
-    def target(o: Observation) -> Array:
-        mouth = (np.asarray(o.objects[source]) @ toolframe)[:3, 3]
-        centre = o.position_of(goal)
-        on = centre - mouth
-        on[2] = 0.0
-        n = float(np.linalg.norm(on))
-        aim = centre + (past * on / n if n > 1e-6 else np.zeros(3))
-        aim[2] = max(mouth[2], centre[2] + 0.15)
-        return aim - (mouth - o.ee_position)
-
-    return target
-
-
 def _holding(name: str) -> Callable[[Observation], bool]:
     return lambda o: o.facts.get("holding") == name
 
@@ -160,7 +142,7 @@ def _pick(scene: str, name: str) -> Intention:
 
 def _pour(scene: str, cup: str) -> Intention:
     return Intention(scene, f"pour into {cup}", f"(pour bottle {cup} water robot_arm)", lambda kb: [
-        SubGoal(_pour_toward(kb, "bottle", cup), latch=True, tolerance=0.001, done=_filled(cup),
+        SubGoal(pour_toward(kb, "bottle", cup), latch=True, tolerance=0.001, done=_filled(cup),
                 label=f"pour into {cup}"),
     ], hold="bottle", until_phase=2)
 

@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from care_kb.control.tasks import pick_place_spot as task_spot
+from care_kb.control.tasks import wipe_stroke
 from care_kb.errors import UserError
 from care_kb.geometry import invert, make_pose, pour_axis, rot_z, rotate_about_line, symmetric_grasp
 from care_kb.kb import CARE, KnowledgeBase
@@ -358,14 +359,8 @@ def wiping_frames(kb: KnowledgeBase, wiper: Array, window: Array, aligned: bool)
     do), otherwise it keeps the heading it was picked with (shared mode, rotations off)."""
     grasp_rel = kb.grasps("wiper")[0].frame
     tool = kb.relative_pose("wiper", CARE.toolframe)
-    roi = kb.roi("window")
-    assert tool is not None and roi is not None
-    p1, p2, p3 = ((window @ np.append(p, 1.0))[:3] for p in roi)
-    normal = np.cross(p2 - p1, p3 - p1)
-    normal /= np.linalg.norm(normal)
-    toward_robot = -normal if (window[:3, :3].T @ normal)[0] > 0 else normal  # ROI: the -x face
-    centre = p1 + 0.5 * (p2 - p1) + 0.6 * (p3 - p1)
-    left, right = centre - 0.25 * (p2 - p1), centre + 0.25 * (p2 - p1)
+    assert tool is not None
+    left, right, toward_robot = wipe_stroke(kb, window)
     R = window[:3, :3] if aligned else wiper[:3, :3]
 
     def hand_with_edge_at(point: Array) -> Array:

@@ -132,7 +132,7 @@ class Controller:
         if self.command_filter.holding:
             target = self.ee  # deadman or rejected command: hold everything
         elif self.mode == "shared":
-            with self.view.step_cache():  # nothing moves the simulator until the IK below
+            with self.view.step_cache(ee=self.ee):  # nothing moves the simulator until the IK below
                 candidates = self._choose(events, commanded, dt)
                 t2 = clock()
                 target = commanded

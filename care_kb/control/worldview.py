@@ -9,6 +9,12 @@ constraint functions and the phase test, the hand's frame by each grasp test…)
 PyBullet read costs 20–45 µs with its conversions. :meth:`SimWorldView.step_cache` therefore
 remembers every answer for as long as nothing can move the simulator: the controller opens it
 around inference and the constraints, and closes it before the IK moves the arm.
+
+Within a step the hand frame ``ee`` is the controller's own (``step_cache(ee=…)``): the
+forward kinematics of the joint targets it sent, the ``current`` frame every constraint
+function receives. PyBullet's link state of the same configuration differs from it by up to
+0.5 µm (measured over a pour); one hand frame per step keeps the phase tests consistent with
+the constraints, and lets them share the target-grasp answers of that frame.
 """
 
 from __future__ import annotations
@@ -36,13 +42,15 @@ class SimWorldView:
         self._frames: dict[str, Array] | None = None
 
     @contextmanager
-    def step_cache(self) -> Iterator[None]:
-        """Remember poses and frames until the block ends.
+    def step_cache(self, ee: Array | None = None) -> Iterator[None]:
+        """Remember poses and frames until the block ends; ``ee``, if given, is the hand frame.
 
         Invalidation: the cache lives only inside the block, so the caller must not move the
         simulator (arm targets, physics, bind/release, object poses) inside it.
         """
         self._poses, self._frames = {}, {}
+        if ee is not None:
+            self._frames["ee"] = np.array(ee, dtype=float)
         try:
             yield
         finally:

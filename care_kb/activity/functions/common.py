@@ -65,7 +65,9 @@ def target_grasp(
         if len(prepared.answers) >= 4:
             prepared.answers.clear()
         turned = [s.toward(ee) for s in prepared.grasps]
-        found = prepared.answers[key] = closest_grasp(_IDENTITY, turned, ee)
+        # one grasp (a bottle's): it is the closest, as closest_grasp would say at a cost
+        found = prepared.answers[key] = (0, turned[0]) if len(turned) == 1 \
+            else closest_grasp(_IDENTITY, turned, ee)
     return found[0], found[1].copy()
 
 

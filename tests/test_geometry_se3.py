@@ -215,3 +215,41 @@ def test_rotation_vector_inverts_rodrigues_including_half_turns() -> None:
     assert np.allclose(rotation_vector(np.eye(3)), 0.0)
     axis = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
     assert np.allclose(rotation_vector(rodrigues(axis, 2.5)), 2.5 * axis)
+
+
+def _nearest_rotation_by_svd(M: np.ndarray) -> np.ndarray:
+    """The reference: the nearest rotation from the SVD, ``U·diag(1, 1, det(U·Vᵀ))·Vᵀ``."""
+    U, _, Vt = np.linalg.svd(M)
+    return U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+
+
+def test_orthonormalize_drifted_rotation_by_hand():
+    # diag(1 + ε, 1 + ε, 1 + ε) is a rotation scaled by 1 + ε: its nearest rotation is I.
+    np.testing.assert_allclose(orthonormalize(np.eye(3) * (1 + 1e-9)), np.eye(3), atol=1e-15)
+    # rot_z(0.3) with its first column stretched by 1e-8: the polar factor is rot_z(0.3) up to
+    # second order in the stretch (the symmetric part takes it all).
+    R = rot_z(0.3)
+    R[:, 0] *= 1 + 1e-8
+    np.testing.assert_allclose(orthonormalize(R), rot_z(0.3), atol=1e-14)
+
+
+@pytest.mark.parametrize("M", [
+    np.diag([2.0, 0.5, 1.0]),                      # far from a rotation, det 1: the SVD path
+    np.diag([1.0, 1.0, -1.0]) @ rot_x(0.4),        # a reflection: the nearest rotation flips z
+    rot_y(1.0) + 1e-3,                             # beyond the polar path's reach
+])
+def test_orthonormalize_far_matrices_match_the_svd(M):
+    out = orthonormalize(M)
+    np.testing.assert_allclose(out, _nearest_rotation_by_svd(M), atol=1e-12)
+    assert is_rigid(make_pose(out, [0, 0, 0]), tol=1e-12)
+
+
+def test_orthonormalize_near_rotations_match_the_svd():
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        axis = rng.normal(size=3)
+        R = rodrigues(axis, rng.uniform(-math.pi, math.pi))
+        M = R + rng.normal(scale=10 ** rng.uniform(-16, -7), size=(3, 3))
+        out = orthonormalize(M)
+        np.testing.assert_allclose(out, _nearest_rotation_by_svd(M), atol=1e-13)
+        np.testing.assert_allclose(out.T @ out, np.eye(3), atol=1e-14)

@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._util import EPS, Array, cross3, dot3, norm3, point, pose, reject, reject3, sub3, unit, unit3, vec3
-from .se3 import invert, make_pose, rodrigues_unit, rotation_angle
+from .se3 import invert, make_pose, rodrigues_rows, rotation_angle
 
 __all__ = [
     "GRASP_ROTATION_WEIGHT",
@@ -89,7 +89,8 @@ class SymmetricGrasp:
         self._g_on_axis = norm3(self._g_perp) < EPS
         # rotate_about_line(grasp, origin, axis, angle), its constant parts done once
         self._turn_axis = unit3(self._a, "axis")
-        self._arm = self.grasp[:3, 3] - self.origin
+        self._grasp_columns = self.grasp[:3, :3].T.tolist()
+        self._arm = sub3(self.grasp[:3, 3].tolist(), self._o)
 
     def toward(self, ee_pose: npt.ArrayLike) -> Array:
         """The grasp turned about the axis towards the hand at ``ee_pose`` (pose or position)."""
@@ -97,11 +98,17 @@ class SymmetricGrasp:
         if self._g_on_axis or norm3(e_perp) < EPS:
             return self.grasp.copy()
         x, y, z = self._turn_axis
-        R = rodrigues_unit(x, y, z, _azimuth(self._a, self._g_perp, e_perp))
-        out = np.eye(4)
-        out[:3, :3] = R @ self.grasp[:3, :3]
-        out[:3, 3] = R @ self._arm + self.origin
-        return out
+        R = rodrigues_rows(x, y, z, _azimuth(self._a, self._g_perp, e_perp))
+        # [R·R_g | R·(g − o) + o] in floats: numpy's per-call cost is most of a 3×3 product
+        c0, c1, c2 = self._grasp_columns
+        ox, oy, oz = self._o
+        r0, r1, r2 = R
+        return np.array([
+            [dot3(r0, c0), dot3(r0, c1), dot3(r0, c2), dot3(r0, self._arm) + ox],
+            [dot3(r1, c0), dot3(r1, c1), dot3(r1, c2), dot3(r1, self._arm) + oy],
+            [dot3(r2, c0), dot3(r2, c1), dot3(r2, c2), dot3(r2, self._arm) + oz],
+            [0.0, 0.0, 0.0, 1.0],
+        ])
 
 
 def symmetric_grasp(
@@ -243,10 +250,11 @@ def finger_travel(
 
 def _distances_to(ee_pose_now: npt.ArrayLike, finger_frames_now: Sequence[npt.ArrayLike],
                   ee_pose_candidate: npt.ArrayLike, points: Sequence[Sequence[float]]) -> Array:
-    E_inv = invert(ee_pose_now)
-    E_dot = pose(ee_pose_candidate, "ee_pose_candidate")
+    # t' = ė·(e⁻¹·t): only its position is used, so ė·e⁻¹ once and then a point per finger
+    m0, m1, m2, _ = (pose(ee_pose_candidate, "ee_pose_candidate") @ invert(ee_pose_now)).tolist()
     out = np.empty(len(finger_frames_now))
     for i, (t, f) in enumerate(zip(finger_frames_now, points, strict=True)):
-        t_new = E_dot @ (E_inv @ pose(t, f"finger_frames_now[{i}]"))
-        out[i] = norm3(sub3(t_new[:3, 3].tolist(), f))
+        p = pose(t, f"finger_frames_now[{i}]")[:3, 3].tolist()
+        moved = [dot3(m0, p) + m0[3], dot3(m1, p) + m1[3], dot3(m2, p) + m2[3]]
+        out[i] = norm3(sub3(moved, f))
     return out

@@ -264,15 +264,18 @@ def rodrigues(axis: npt.ArrayLike, theta: float) -> Array:
 def rodrigues_unit(x: float, y: float, z: float, theta: float) -> Array:
     """`rodrigues` about an axis ``(x, y, z)`` already normalised (by :func:`unit3`), for
     callers that turn about one axis many times."""
+    return np.array(rodrigues_rows(x, y, z, theta))
+
+
+def rodrigues_rows(x: float, y: float, z: float, theta: float) -> list[list[float]]:
+    """`rodrigues_unit` as rows of floats, for float arithmetic that follows."""
     c, s = math.cos(theta), math.sin(theta)
     C = 1.0 - c
-    return np.array(
-        [
-            [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
-            [x * y * C + z * s, c + y * y * C, y * z * C - x * s],
-            [x * z * C - y * s, y * z * C + x * s, c + z * z * C],
-        ]
-    )
+    return [
+        [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+        [x * y * C + z * s, c + y * y * C, y * z * C - x * s],
+        [x * z * C - y * s, y * z * C + x * s, c + z * z * C],
+    ]
 
 
 def axis_angle_pose(axis: npt.ArrayLike, theta: float) -> Array:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
+from weakref import WeakKeyDictionary
 
 import numpy as np
 
@@ -89,15 +90,25 @@ keeps its pose, and two of the phase tests ask about the same hand frame: any mo
 object prepares it anew, any motion of the hand asks anew. Bounded: cleared at 64 entries."""
 
 
+_SET_KEYS: WeakKeyDictionary[GraspSetArg, bytes] = WeakKeyDictionary()
+"""Each grasp-set arg's grasp frames and axis as bytes, computed at its first use: an arg
+lives as long as its activity runner and its frames do not change."""
+
+
 def _prepared(object_pose: Array, grasps: GraspSetArg, axis: Any) -> _Prepared:
-    frames = grasps.frames
-    key = b"".join([np.asarray(object_pose, dtype=float).tobytes(), np.asarray(axis, dtype=float).tobytes(),
-                    *(np.asarray(g, dtype=float).tobytes() for g in frames)])
+    set_key = _SET_KEYS.get(grasps)
+    if set_key is None:
+        own = b"-" if grasps.axis is None else np.asarray(grasps.axis, dtype=float).tobytes()
+        set_key = _SET_KEYS[grasps] = b"".join(
+            [own, *(np.asarray(g, dtype=float).tobytes() for g in grasps.frames)])
+    if axis is not grasps.axis:  # an axis given apart from the set's own
+        set_key += b"axis" + np.asarray(axis, dtype=float).tobytes()
+    key = np.asarray(object_pose, dtype=float).tobytes() + set_key
     entry = _PREPARED.get(key)
     if entry is None:
         if len(_PREPARED) >= 64:
             _PREPARED.clear()
-        entry = _PREPARED[key] = _Prepared([SymmetricGrasp(object_pose, g, axis) for g in frames])
+        entry = _PREPARED[key] = _Prepared([SymmetricGrasp(object_pose, g, axis) for g in grasps.frames])
     return entry
 
 

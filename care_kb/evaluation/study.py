@@ -18,11 +18,14 @@ their own module (``--tasks inference``: the inference-accuracy study of issue 8
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import multiprocessing
 import os
+import signal
+import threading
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
@@ -165,13 +168,34 @@ def run_study(config: StudyConfig, progress: Progress | None = None) -> list[Tri
             collect(_run_safely(spec))
     else:
         ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(workers) as pool:
+        with _exit_on_sigterm(), ctx.Pool(workers) as pool:
             for out in pool.imap_unordered(_run_safely, queue, chunksize=1):
                 collect(out)
     if errors:
         raise TrialError(f"{len(errors)} trial(s) raised:\n" + "\n".join(errors))
     results.sort(key=lambda r: order[(r.task, r.mode, r.index)])
     return results
+
+
+@contextlib.contextmanager
+def _exit_on_sigterm() -> Iterator[None]:
+    """While the workers run, SIGTERM raises SystemExit: its default action ends this process
+    without unwinding, so the pool's ``with`` never terminated the spawned workers and they ran
+    on. Only in the main thread, and only over the default action (a caller's own handler
+    stays)."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL):
+        yield
+        return
+
+    def stop(signum: int, _frame: object) -> None:
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def default_workers() -> int:

@@ -388,8 +388,8 @@ def touched_nodes(kb: KnowledgeBase, change: Change) -> list[URIRef]:
 def change_violations(kb: KnowledgeBase, change: Change) -> list[str]:
     """SHACL violations on what a committed change touched, nested blank nodes included.
 
-    The KB's transaction check uses pyshacl's focus mode, which skips blank nodes reached
-    through ``sh:node`` (a pose that lost its ``care:z``); :mod:`fastshacl` does not.
+    pyshacl's own focus mode skips blank nodes reached through ``sh:node`` (a pose that lost
+    its ``care:z``); :mod:`fastshacl`, which the KB's transaction check also uses, does not.
     """
     if not change:
         return []

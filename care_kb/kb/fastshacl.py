@@ -8,14 +8,16 @@ process gives the same results an order of magnitude faster: ``care-kb validate`
 pouring world drops from ~12 s to ~1.5 s. :class:`CachedQueryGraph` is such a graph, a view on
 another graph's store (no copy).
 
-The KB's own transaction validator (:mod:`care_kb.kb.validation`) can use it the same way;
-until it does, this module is what ``care-kb validate`` and ``care-kb classes add`` call.
+The KB's transaction validator (:mod:`care_kb.kb.validation`), ``care-kb validate`` and
+``care-kb classes add`` all call it. A transaction's check is narrowed twice: to the shapes of
+the nodes it touched, and to the constraints of those shapes that read a predicate it changed
+(:mod:`care_kb.kb.shape_reads`) — completing a pick went from ~50 ms to ~5 ms of pyshacl.
 """
 
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,7 +27,7 @@ from rdflib.namespace import RDF, RDFS
 from rdflib.plugins.sparql import prepareQuery
 from rdflib.query import Result
 
-from care_kb.kb import loading
+from care_kb.kb import loading, shape_reads
 from care_kb.kb.namespaces import SH, local_name
 
 
@@ -81,7 +83,8 @@ class Violation:
         return f"{where}{prop}: {self.message}"
 
 
-def violations(graph: Graph, focus: Sequence[URIRef] | None = None) -> list[Violation]:
+def violations(graph: Graph, focus: Sequence[URIRef] | None = None,
+               changed: Collection[URIRef] | None = None) -> list[Violation]:
     """Validate ``graph`` against ``ontology/shapes.ttl``; the violations, sorted by text.
 
     ``focus`` restricts the check to the shapes that target those named nodes, *and* everything
@@ -91,18 +94,18 @@ def violations(graph: Graph, focus: Sequence[URIRef] | None = None) -> list[Viol
     world pose without ``care:z`` would pass. Here the shapes graph is rewritten instead: every
     shape's targets are replaced by ``sh:targetNode`` for the focus nodes it targets, and the
     whole (rewritten) graph is validated normally.
+
+    ``changed``, the predicates of a change to a graph that conformed before it, further keeps
+    only the constraints that read one of them (:mod:`care_kb.kb.shape_reads`): the others
+    cannot have come to fail. A change of what shapes target (a type, a subclass axiom, a
+    pose link…) is checked whole.
     """
     if focus is None:
         return _run(graph, _shapes())
     if not focus:
         return []
     targets = _shape_targets()
-    kinds = (SH.targetClass, SH.targetNode, SH.targetSubjectsOf, SH.targetObjectsOf)
-    shapes = Graph()
-    for triple in _shapes():
-        if triple[1] not in kinds:
-            shapes.add(triple)
-    targeted = False
+    targeting: dict[URIRef, list[URIRef]] = {}
     closure: dict[Any, set[Any]] = {}
     for node in dict.fromkeys(focus):
         classes: set[Any] = set()
@@ -112,9 +115,90 @@ def violations(graph: Graph, focus: Sequence[URIRef] | None = None) -> list[Viol
             classes |= closure[cls]
         for shape, tests in targets.items():
             if _targets(graph, node, classes, tests):
-                shapes.add((shape, SH.targetNode, node))
-                targeted = True
-    return _run(graph, shapes) if targeted else []
+                targeting.setdefault(shape, []).append(node)
+    if not targeting:
+        return []
+    if changed is not None and not set(changed) & _targeting_predicates():
+        shapes = _pruned(frozenset(targeting), frozenset(changed))
+    else:
+        shapes = _untargeted()
+    if shapes is None:
+        return []
+    shapes = _copy(shapes)
+    for shape, nodes in targeting.items():
+        for node in nodes:
+            shapes.add((shape, SH.targetNode, node))
+    return _run(graph, shapes)
+
+
+def prepare_change_checks() -> None:
+    """Work out now what every constraint reads (each SPARQL constraint parsed once, ~40 ms
+    apiece), so that the first change checked with ``changed`` does not pay for it: a control
+    loop calls this at start-up."""
+    shapes = _shapes()
+    for shape in _shape_targets():
+        for _, component in shape_reads.components(shapes, shape):
+            _reads(component)
+    _targeting_predicates()
+
+
+@functools.cache
+def _reads(component: Any) -> shape_reads.Reads:
+    """What a constraint of the shapes graph reads (the shapes are fixed per process)."""
+    return shape_reads.reads(_shapes(), component)
+
+
+@functools.lru_cache(maxsize=1)
+def _untargeted() -> Graph:
+    """The shapes without their target declarations."""
+    out = Graph()
+    for triple in _shapes():
+        if triple[1] not in shape_reads.TARGETS:
+            out.add(triple)
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def _targeting_predicates() -> frozenset[URIRef]:
+    return shape_reads.targeting_predicates(_shapes())
+
+
+@functools.lru_cache(maxsize=256)
+def _pruned(shapes_in_use: frozenset[URIRef], changed: frozenset[URIRef]) -> Graph | None:
+    """The constraints of ``shapes_in_use`` that read one of ``changed``, without targets;
+    None when there are none."""
+    shapes = _shapes()
+    out = Graph()
+    for shape in shapes_in_use:
+        kept = [(link, c) for link, c in shape_reads.components(shapes, shape)
+                if _reads_any(_reads(c), changed)]
+        own = [t for t in shapes.triples((shape, None, None))
+               if t[1] not in shape_reads.TARGETS and t[1] not in shape_reads.COMPONENTS]
+        if not kept and all(t[1] in _ANNOTATIONS for t in own):
+            continue  # nothing of this shape reads the change (node-level constraints stay)
+        for triple in own:
+            out.add(triple)
+            for nested in shape_reads.subtree(shapes, triple[2]):
+                out.add(nested)
+        for link, c in kept:
+            out.add((shape, link, c))
+            for triple in shape_reads.subtree(shapes, c):
+                out.add(triple)
+    return out if len(out) else None
+
+
+_ANNOTATIONS = frozenset({RDF.type, SH.message, SH.name, SH.description, SH.severity, SH.deactivated})
+
+
+def _reads_any(reads: shape_reads.Reads, changed: frozenset[URIRef]) -> bool:
+    return reads is None or not reads.isdisjoint(changed)
+
+
+def _copy(shapes: Graph) -> Graph:
+    out = Graph()
+    for triple in shapes:
+        out.add(triple)
+    return out
 
 
 def _run(graph: Graph, shapes: Graph) -> list[Violation]:

@@ -136,7 +136,9 @@ class KnowledgeBase(ObjectAccess):
                 "but not remove it: edit the class file instead"
             )
         if validate and change:
-            violations = self._validator.validate(self.graph, self._focus_nodes(change))
+            # the graph conformed before: only what reads a changed predicate can fail now
+            changed = {p for _, p, _ in change.added | change.removed}
+            violations = self._validator.validate(self.graph, self._focus_nodes(change), changed)
             if violations:
                 raise ValidationError("the change violates the shapes; nothing was changed:", violations)
 
@@ -158,6 +160,11 @@ class KnowledgeBase(ObjectAccess):
         for parent in parents:
             owners |= self._owners(parent, change, depth + 1)
         return owners
+
+    def prepare_validation(self) -> None:
+        """Pay at start-up what validating a transaction needs on first use (what each shape's
+        SPARQL constraints read): a control loop that completes an activity mid-run calls it."""
+        self._validator.prepare()
 
     def check_world(self) -> None:
         """Validate every world instance (on load). The shipped ODB is checked by its tests."""

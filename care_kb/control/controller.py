@@ -96,6 +96,7 @@ class Controller:
         # What the constraints make of the command is limited, never rejected: a constraint
         # may ask for a large turn (the grasp orientation), which the limits spread over steps.
         self.frame_filter = SafetyFilter(replace(self.limits, max_command_norm=1e9))
+        kb.prepare_validation()  # a completed activity's KB transaction is checked mid-run
         self.view = SimWorldView(sim)
         self.ranking = CandidateCache(engine)
         self.context = ActivityContext(self.view, kb)

@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from rdflib import RDF, XSD, Literal, URIRef
+from rdflib import RDF, Literal, URIRef
 
 from care_kb.kb import CARE, WORLD, Change, KnowledgeBase, fastshacl
 from care_kb.kb.namespaces import SH
@@ -47,8 +47,9 @@ def test_what_constraints_read_by_hand() -> None:
     assert reads(shapes, _component(CARE.PlacedShape, SH.property, CARE.pose)) == {
         CARE.pose, CARE.x, CARE.y, CARE.z, CARE.qx, CARE.qy, CARE.qz, CARE.qw}
     # a sequence path with a zeroOrMorePath inside: ( care:range [ sh:zeroOrMorePath rdf:rest ] rdf:first )
-    range_shape = next(c for _, c in components(shapes, CARE.ConstraintShape)
-                       if (c, SH.datatype, XSD.integer) in shapes and (c, SH.maxInclusive, None) in shapes)
+    integer = URIRef("http://www.w3.org/2001/XMLSchema#integer")  # not rdflib's XSD: pytest probes
+    range_shape = next(c for _, c in components(shapes, CARE.ConstraintShape)  # module globals
+                       if (c, SH.datatype, integer) in shapes and (c, SH.maxInclusive, None) in shapes)
     assert reads(shapes, range_shape) == {CARE.range, RDF.rest, RDF.first}
     # what a change may retarget: types, subclass axioms and the targetObjectsOf predicates
     assert {RDF.type, CARE.pose, CARE.grasp, CARE.constraint} <= targeting_predicates(shapes)

@@ -13,8 +13,9 @@ the same process against a baseline:
 * ``update_prepared`` — toggle one bottle's ``care:opened`` with a prepared update and
   ``initBindings`` inside ``kb.transaction(validate=False)``;
 * ``update_validated`` — the same toggle through ``kb.update`` (parse, transaction, SHACL
-  check of the touched node, change event), baseline ``fastshacl`` focus validation instead
-  of the KB's validator;
+  check of the constraints of the touched node that read ``care:opened``, change event),
+  baseline the prepared update followed by every shape of the touched node
+  (``fastshacl.violations`` with a focus, no ``changed``: the check before it was narrowed);
 * ``validate_world`` — SHACL validation of every world instance (``kb.check_world``'s job):
   :mod:`care_kb.kb.fastshacl` (queries parsed once) against the KB's pyshacl ``Validator``
   (baseline only at 100 objects: it grows by ~30 ms per instance; the case runs up to 1,000).
@@ -264,7 +265,7 @@ def bench_size(
             kb_path,
             "prepared_update+fastshacl_focus",
             fast_path,
-            note="speedup < 1: the baseline (fastshacl) is faster than kb.update",
+            note="baseline: every shape of the touched node, as before the check was narrowed",
         )
     )
 

@@ -286,6 +286,30 @@ def test_an_added_content_is_accepted_by_the_containers_of_its_class(two_cups):
     assert added == facts("(accepts bottle tea)", "(accepts cup_empty tea)", "(accepts cup_full tea)")
 
 
+def test_a_new_pose_node_is_not_a_schema_change(two_cups, monkeypatch):
+    # A pose replaced whole brings a blank node typed care:Pose: no accepts fact can follow
+    # from it, so the accepts facts are not recomputed (that costs ~100 ms at 1,000 objects).
+    import care_kb.symbolic.facts as facts_module
+
+    def fail(*_: object) -> None:
+        raise AssertionError("accepts recomputed for a pose change")
+
+    monkeypatch.setattr(facts_module, "_accepts_delta", fail)
+    events: list[Change] = []
+    two_cups.subscribe(events.append)
+    with two_cups.transaction() as g:
+        old = g.value(WORLD.bottle, CARE.pose)
+        for t in list(g.triples((old, None, None))):
+            g.remove(t)
+        g.remove((WORLD.bottle, CARE.pose, old))
+        node = BNode()
+        g.add((WORLD.bottle, CARE.pose, node))
+        g.add((node, RDF.type, CARE.Pose))
+        for prop, v in ((CARE.x, 0.7), (CARE.y, 0.1), (CARE.z, 0.8)):
+            g.add((node, prop, Literal(v)))
+    assert facts_of_change(two_cups, events[0]) == (set(), set())
+
+
 # ------------------------------------------------------------------------ property test
 _STEP = st.one_of(
     st.tuples(st.just("act"), st.integers(min_value=0, max_value=10_000)),

@@ -211,7 +211,9 @@ def facts_of_change(kb: KnowledgeBase, change: Change) -> tuple[set[Fact], set[F
                 if sn is not None and _is_true(o):
                     out.add(Fact(predicate, (sn,)))
                 continue
-            if p == RDF.type or p == CARE.accepts or p == RDFS.subClassOf:
+            # a named node's type, not a blank pose node's (``[] a care:Pose``): only named
+            # instances and classes take part in ``accepts``
+            if (p == RDF.type and isinstance(s, URIRef)) or p == CARE.accepts or p == RDFS.subClassOf:
                 schema = True
     if schema:
         before, after = _accepts_delta(kb, change)

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from care_kb.cli.main import main
+from care_kb.errors import UserError
 from care_kb.evaluation import inference
 from care_kb.evaluation.inference import InferenceSpec, accuracy, run_inference_trial, settling, summarize
 from care_kb.evaluation.study import StudyConfig
@@ -72,3 +73,18 @@ def test_the_study_covers_every_scene_and_noise_level() -> None:
     at = [s for s in specs if s.noise == 0.1]
     assert len({s.seed for s in at}) == len(at)  # a seed per intention and trial …
     assert {s.seed for s in at} == {s.seed for s in specs if s.noise == 0.5}  # … at every noise level
+
+
+def test_the_study_runs_as_many_trials_as_asked_each_with_its_own_seed() -> None:
+    n_intentions = sum(len(v) for v in inference.INTENTIONS.values())
+    for trials in (1, 4, 25):  # 25 > 10: the old 10·k + index seeds collided across intentions
+        specs = inference.specs(StudyConfig(tasks=("inference",), trials=trials, seed=3))
+        assert len(specs) == n_intentions * len(inference.NOISE_LEVELS) * trials
+        at = [s for s in specs if s.noise == 0.25]
+        assert len({s.seed for s in at}) == len(at) == n_intentions * trials
+        assert all(3 * 100_000 <= s.seed < 4 * 100_000 for s in specs)  # the study seed's block
+    assert len(inference.specs(StudyConfig(tasks=("inference",)))) == n_intentions * 3 * 20  # the default
+    quick = inference.specs(StudyConfig(tasks=("inference",), trials=25, quick=True))
+    assert {s.noise for s in quick} == {0.25} and {s.index for s in quick} == {0}
+    with pytest.raises(UserError, match="trials"):
+        inference.specs(StudyConfig(tasks=("inference",), trials=1001))

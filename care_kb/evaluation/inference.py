@@ -35,8 +35,14 @@ the **posterior**'s top (``report.posterior``) and the **closest** feasible cand
   assistance itself serves the intended action (the arbiter selected it, with hysteresis at
   probability 0.6, or it is engaged), i.e. what the person feels.
 
-Trials are seeded — ``seed·1000 + 10·k + index`` for the ``k``-th intention, the same at every
-noise level (the same person, noisier) — and run in worker processes like the main study.
+**How many.** ``--trials N`` (``StudyConfig.trials``) trials per intention and noise level —
+the main study's default, 20, unless given; ``--quick``: one, at noise 0.25. So the default
+study is 12 intentions × 3 noise levels × 20 = 720 trials (100 per scene and noise level for
+the cups, 40 for the sponge).
+
+Trials are seeded — ``seed·100000 + 1000·k + index`` for the ``k``-th intention (``index`` <
+1000, the study's ``MAX_TRIALS``: no two trials share a seed), the same at every noise level
+(the same person, noisier) — and run in worker processes like the main study.
 """
 
 from __future__ import annotations
@@ -57,6 +63,7 @@ from care_kb.control.session import Session, observe
 from care_kb.control.tasks import pour_toward
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import OperatorParams, ScriptedOperator, SubGoal
+from care_kb.errors import UserError
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.kb.holding import put_in_hand
 
@@ -70,8 +77,8 @@ NOISE_LEVELS: tuple[float, ...] = (0.1, 0.25, 0.5)
 """Direction noise of the operator (relative to the unit direction; 0.25 is the default
 person, ≈ 14° of wander)."""
 QUICK_NOISE_LEVELS: tuple[float, ...] = (0.25,)
-DEFAULT_TRIALS = 3
-"""Trials per intention and noise level (the main study's ``--trials`` caps it)."""
+SEED_STRIDE = 1000
+"""Seeds per intention: ``seed·100·SEED_STRIDE + SEED_STRIDE·k + index`` (``index`` < ``MAX_TRIALS``)."""
 SKIP_FRACTION = 0.25
 """The first quarter of the approach is not scored: early on, nothing can tell the goals apart."""
 LIFT = 0.15
@@ -329,7 +336,9 @@ def run_inference_trial(spec: InferenceSpec) -> InferenceTrial:
 
 def specs(config: StudyConfig) -> list[InferenceSpec]:
     """Every trial of the study: scene × intention × noise level × trial."""
-    trials = 1 if config.quick else max(1, min(config.trials, DEFAULT_TRIALS))
+    trials = 1 if config.quick else config.trials
+    if not 1 <= trials <= SEED_STRIDE:
+        raise UserError(f"--trials: expected 1..{SEED_STRIDE} for the inference study, got {trials}")
     noises = QUICK_NOISE_LEVELS if config.quick else NOISE_LEVELS
     out = []
     k = 0  # the intention's number across scenes: trial seeds differ between intentions and
@@ -340,7 +349,7 @@ def specs(config: StudyConfig) -> list[InferenceSpec]:
                 continue
             for noise in noises:
                 for i in range(trials):
-                    seed = config.seed * 1000 + 10 * k + i
+                    seed = config.seed * 100 * SEED_STRIDE + SEED_STRIDE * k + i
                     out.append(InferenceSpec(scene, intention.label, noise, i, seed, config.operator.params))
     return out
 

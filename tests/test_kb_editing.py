@@ -215,10 +215,9 @@ def test_geometry_problems_find_floating_and_colliding_objects() -> None:
     assert any(p.startswith("cup_empty (on desk) floats 0.080 m above") for p in problems)
 
 
-def test_touched_nodes_resolve_blank_nodes_to_their_owner() -> None:
+def test_a_changes_focus_resolves_blank_nodes_to_their_owner() -> None:
     kb = KnowledgeBase.from_scene("pouring")
     change = kb.update(
         "DELETE { ?p care:x ?x } INSERT { ?p care:x 0.6 } WHERE { world:bowl care:pose ?p . ?p care:x ?x }"
     )
-    assert editing.touched_nodes(kb, change) == [kb.iri("bowl")]
-    assert editing.change_violations(kb, change) == []
+    assert kb._focus_nodes(change) == [kb.iri("bowl")]

@@ -21,8 +21,8 @@ from rdflib.query import ResultRow
 
 from care_kb.cli.common import print_json
 from care_kb.cli.worldopt import add_world, open_world, read_text_arg
-from care_kb.errors import UserError, ValidationError
-from care_kb.kb import PREFIXES, editing
+from care_kb.errors import UserError
+from care_kb.kb import PREFIXES
 from care_kb.kb.editing import short
 
 
@@ -174,9 +174,6 @@ def run_update(args: argparse.Namespace) -> int:
         if "SPARQL syntax error" in str(exc) and _is_query(text):
             raise UserError("this is a SPARQL query, not an update; run it with `care-kb query`") from exc
         raise
-    problems = editing.change_violations(world.kb, change)
-    if problems:  # the KB's own check missed nested nodes: the file is not written
-        raise ValidationError("the change violates the shapes; the world file was not changed:", problems)
     if change:
         world.save()
     added = sorted(_triple_text(t) for t in change.added)

@@ -37,7 +37,6 @@ from rdflib import RDF, RDFS, BNode, Graph, Literal, URIRef
 
 from care_kb.errors import UserError
 from care_kb.geometry import yaw_of
-from care_kb.kb import fastshacl
 from care_kb.kb.classfiles import (
     ClassFile,
     check_class_file,
@@ -79,11 +78,11 @@ from care_kb.kb.placement import (
 __all__ = [
     "CLEARANCE", "GRID_STEP", "MAX_CANDIDATES", "PENETRATION", "REST_TOLERANCE",
     "Added", "ClassFile", "Footprint", "Removed", "RoiPlane",
-    "add_object", "change_violations", "check_class_file", "class_footprint", "class_sources",
+    "add_object", "check_class_file", "class_footprint", "class_sources",
     "class_value", "collisions", "domain_actions", "footprint", "free_spot", "geometry_problems",
     "install_class_file", "known_functions", "object_summary", "parse_at", "pose_at",
     "remove_object", "resolve_class", "rest_error", "roi_plane", "short", "static_base",
-    "support_under", "touched_nodes",
+    "support_under",
 ]
 
 # -------------------------------------------------------------------- adding objects
@@ -359,41 +358,6 @@ def remove_object(kb: KnowledgeBase, name: str) -> Removed:
                 graph.set((WORLD[m], CARE.free, Literal(True)))
     change = captured[0] if captured else Change()
     return Removed(name, tuple(holders), change)
-
-
-# ------------------------------------------------------------------ checking a change
-def touched_nodes(kb: KnowledgeBase, change: Change) -> list[URIRef]:
-    """The named nodes a change touches: its subjects and world objects (a blank node counts
-    as the IRIs that own it); vocabulary objects (``rdf:type care:Cup``) are not re-checked."""
-    found: set[URIRef] = set()
-    removed_parents: dict[Any, set[Any]] = {}
-    for s, _, o in change.removed:
-        removed_parents.setdefault(o, set()).add(s)
-
-    def owners(node: Any, depth: int) -> None:
-        if isinstance(node, URIRef):
-            found.add(node)
-        elif isinstance(node, BNode) and depth < 5:
-            parents = set(kb.graph.subjects(None, node)) | removed_parents.get(node, set())
-            for parent in parents:
-                owners(parent, depth + 1)
-
-    for s, _, o in change.added | change.removed:
-        owners(s, 0)
-        if not isinstance(o, URIRef) or str(o).startswith(str(WORLD)):
-            owners(o, 0)  # world objects: shapes may count incoming edges (care:bound)
-    return sorted(found)
-
-
-def change_violations(kb: KnowledgeBase, change: Change) -> list[str]:
-    """SHACL violations on what a committed change touched, nested blank nodes included.
-
-    pyshacl's own focus mode skips blank nodes reached through ``sh:node`` (a pose that lost
-    its ``care:z``); :mod:`fastshacl`, which the KB's transaction check also uses, does not.
-    """
-    if not change:
-        return []
-    return fastshacl.describe(fastshacl.violations(kb.graph, touched_nodes(kb, change)))
 
 
 # -------------------------------------------------------------------------- listing

@@ -74,6 +74,20 @@ def test_time_forgetting_and_infeasible_keys_decay_to_nothing() -> None:
     assert A not in post.evidence  # pruned
 
 
+def test_a_straight_reversal_flips_the_posterior_after_l_ln2_of_path() -> None:
+    params = PosteriorParams(tau=1e12)  # the default β = 150 /m, L = 0.2 m
+    assert (params.beta, params.length) == (150.0, 0.2)
+    post = ForgettingPosterior(params)
+    step = 0.001  # 1 mm a step, straight at A (away from B: progress −1 mm)
+    for _ in range(4000):  # 4 m: the steady state E = ±β·step/(1 − λ), λ = e^(−step/L)
+        post.step([A, B], [step, -step], DT, moved=step)
+    lam = math.exp(-step / params.length)
+    assert post.evidence[A] == pytest.approx(150.0 * step / (1.0 - lam), rel=1e-8)  # 30.075
+    # reverse: E_A − E_B = 2E*·(2λ^n − 1) < 0 from λ^n < 1/2, n > ln 2 / (step/L) = 138.6
+    flipped = next(n for n in range(1, 1000) if post.step([A, B], [-step, step], DT, moved=step)[0] < 0.5)
+    assert flipped == 139  # 13.9 cm of path (6.9 cm at L = 0.1 m)
+
+
 def test_parameters_are_checked() -> None:
     with pytest.raises(UserError, match="beta"):
         PosteriorParams(beta=0.0)
@@ -246,8 +260,8 @@ def test_sponge_moving_along_the_table_means_wiping_and_straight_down_means_plac
     top = 0.72
     # from 14 cm above, straight down to 2.5 cm above the table: place
     trace = stream(engine, post, hand, hand[:3, 3] - [0.0, 0.0, 0.125], grip=grip, held="sponge")
-    far_up = trace[20][1]  # 12 cm above the table: above wiping's sweep band (10 cm)
-    assert far_up.probability(place) == pytest.approx(0.5)  # no way to tell there
+    far_up = trace[20][1]  # 12 cm above the table: above wiping's sweep band (10 cm), in its fade
+    assert 0.5 < far_up.probability(place) < trace[-1][1].probability(place)  # already leaning to place
     assert trace[-1][1].probability(place) > 0.9
     # then along the table, 2 cm above it: wipe
     low = hand.copy()
@@ -271,6 +285,33 @@ def test_pressing_into_the_surface_while_sweeping_counts_for_wiping() -> None:
     commanded[:3, 3] = on[:3, 3] + [0.0, 0.008, 0.004]  # along and up: 4 mm against
     motion = Motion(on, commanded, "sponge", on @ grip)
     assert post.model.progress(wipe, motion) == pytest.approx(0.004, abs=1e-9)
+    engine.close()
+
+
+def test_above_the_sweep_band_the_sweep_fades_into_the_approach() -> None:
+    _kb, engine, post, hand, grip = sponge()
+    wipe, place = (named(engine, f"({a} sponge table robot_arm)") for a in ("wipe", "place"))
+    on = hand.copy()
+    on[2, 3] -= 0.14  # the sponge's bottom (wiping's toolframe) on the table top
+
+    def progresses(height: float) -> tuple[float, float]:
+        at = on.copy()
+        at[2, 3] += height
+        commanded = at.copy()
+        commanded[:3, 3] += [0.0, 0.008, -0.004]  # 8 mm along, 4 mm down
+        motion = Motion(at, commanded, "sponge", at @ grip)
+        return post.model.progress(wipe, motion), post.model.progress(place, motion)
+
+    # band B = 0.10 m; at 15 cm w = (0.20 − 0.15)/0.10 = 0.5: wipe = 0.5·0.004 (approach: the
+    # descent) + 0.5·0.008 (sweep: along, pressing free) = 0.006; place counts the descent only
+    w, p = progresses(0.15)
+    assert w == pytest.approx(0.006, abs=1e-9) and p == pytest.approx(0.004, abs=1e-9)
+    w, _ = progresses(0.18)  # w = 0.2: 0.8·0.004 + 0.2·0.008 = 0.0048
+    assert w == pytest.approx(0.0048, abs=1e-9)
+    w, p = progresses(0.25)  # above the fade (0.20): the approach alone, as place
+    assert w == pytest.approx(0.004, abs=1e-9) and w == pytest.approx(p, abs=1e-12)
+    w, _ = progresses(0.09)  # inside the band: the sweep alone
+    assert w == pytest.approx(0.008, abs=1e-9)
     engine.close()
 
 

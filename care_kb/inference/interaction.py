@@ -32,7 +32,12 @@ the displacement parallel to the surface (the ROI plane, else perpendicular to t
 target), less any motion out of it (toward the hand's side; pressing into the surface, as a
 person wiping does, costs nothing) — the approach itself is complete there. This is
 thesis 6.2.2's cue for telling wiping a table from putting something on it: "whether the user
-is moving towards the table or parallel to it".
+is moving towards the table or parallel to it". Between ``B`` and ``(1 + SWEEP_FADE)·B`` the
+progress is a blend, ``(1 − w)·approach + w·sweep`` with ``w`` falling linearly from 1 at ``B``
+to 0 — no cliff at the band's edge. With the hard edge only the last centimetres before place
+engages (8 cm) could tell wiping from putting down, and a person who glides in along the table
+from 14 cm up arrived with no evidence for it (issue 8's noisiest operator: wipes put down);
+straight down is now evidence for placing from 20 cm, gliding along for wiping.
 
 Read once (one SPARQL query) when the model is created; per step only cached class data, the
 KB poses the distance points cache and small numpy products are used.
@@ -58,6 +63,10 @@ from care_kb.symbolic.types import GroundAction
 Array = npt.NDArray[np.float64]
 
 HAND_FRAMES = frozenset({"ee", "thumb", "forefinger"})
+
+SWEEP_FADE = 1.0
+"""Above a sweep band ``B`` the sweep's share of the progress falls linearly from 1 at ``B`` to
+0 at ``(1 + SWEEP_FADE)·B`` (the approach's share rises): no cliff at the band's edge."""
 
 INTERACTIONS_QUERY = """
 SELECT DISTINCT ?action ?order ?mover ?target ?band WHERE {
@@ -448,8 +457,20 @@ class InteractionModel:
         d0 = math.sqrt(_dot(a, a))
         gain = d0 - math.sqrt(_dot(b, b))
         band = spec.sweep_band
-        if band is None or d0 >= band:
+        if band is None or d0 >= (1.0 + SWEEP_FADE) * band:
             return gain
+        sweep = self._sweep(target, a, d0, m0, m1, motion)
+        if sweep is None:
+            return gain
+        if d0 < band:
+            return sweep
+        w = ((1.0 + SWEEP_FADE) * band - d0) / (SWEEP_FADE * band)  # 1 at the band, 0 a fade above
+        return (1.0 - w) * gain + w * sweep
+
+    @staticmethod
+    def _sweep(target: Target, a: Vec, d0: float, m0: Vec, m1: Vec, motion: Motion) -> float | None:
+        """The sweep's progress: the motion along the surface, less the motion out of it (None:
+        on a point target, no direction to sweep across)."""
         # Sweeping near the target: progress is the motion along the surface; the approach is
         # over, and only motion out of the surface — toward the side the hand is on — counts
         # against it (pressing into it, as a person wiping does, does not).
@@ -461,7 +482,7 @@ class InteractionModel:
         elif d0 > 1e-6:
             n = (a[0] / d0, a[1] / d0, a[2] / d0)
         else:
-            return gain
+            return None
         delta = _sub(m1, m0)
         k = _dot(delta, n)
         along = (delta[0] - k * n[0], delta[1] - k * n[1], delta[2] - k * n[2])

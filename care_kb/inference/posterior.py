@@ -21,7 +21,7 @@ own guess. Sweeping activities (``care:sweepBand``) count the motion along their
 
 **Forgetting.** The log-evidence of each candidate is a leaky sum, ``E ← λ·E + β·progress``
 with ``λ = exp(−|δ|/L − dt/τ)``: exponential forgetting **per metre commanded** (``L``, default
-0.1 m) and, slowly, per second (``τ``, default 30 s). Forgetting by path rather than by time
+0.2 m) and, slowly, per second (``τ``, default 30 s). Forgetting by path rather than by time
 keeps the belief of a user who holds still — holding still says nothing new about where they
 are going, so the assistance should not fade while they pause at the cup — and makes the
 steady state independent of speed: a user moving straight at ``g`` settles at
@@ -30,6 +30,17 @@ two goals ``Δθ`` apart are told apart by ``β·L·(cos θ₁ − cos θ₂)`` 
 about ``L`` of path. The time term only clears a history left for half a minute. Both are
 Dragan's trajectory-so-far term over an exponential window instead of the whole trajectory
 (``L, τ → ∞`` is their formula).
+
+``L`` trades noise for responsiveness. A person's direction wanders (the operator model's
+``direction_noise``); the steady state ``E_g`` sums ``β·progress`` over about the last ``L`` of
+path, so its mean ``β·L·cos θ_g`` grows as ``L`` and its spread only as ``√L`` — and a change of
+mind takes about ``L`` of path to show. 0.1 m let a noisy person's last 10 cm (a steep stretch
+of a wiping glide, a wander toward the bottle on the way to a cup) outvote the approach before
+it; 0.2 m (about the length of an approach in the study's scenes) keeps it. The price: a
+straight reversal between two goals flips the posterior after ``L·ln 2`` of path, 14 cm instead
+of 7 (from the steady states ``±β·L``: ``E_g − E_h = 2βL·(2e^(−s/L) − 1)``); the activity's
+own phase shifts still cancel it as soon as the hand leaves its region (issue 8,
+docs/bench_inference_accuracy.md).
 
 **Prior.** ``π_g`` from ``care:intentionPrior`` of the candidate's *focus* object (instance,
 class, superclasses — nearest first, as every attribute; default 1): a class or an instance may
@@ -80,7 +91,7 @@ class PosteriorParams:
     ``proximity`` (1/m, ≥ 0): the weight of the closest-object prior ``exp(−γ·d)``."""
 
     beta: float = 150.0
-    length: float = 0.1
+    length: float = 0.2
     tau: float = 30.0
     proximity: float = 5.0
 

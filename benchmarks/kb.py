@@ -17,8 +17,9 @@ the same process against a baseline:
   baseline the prepared update followed by every shape of the touched node
   (``fastshacl.violations`` with a focus, no ``changed``: the check before it was narrowed);
 * ``validate_world`` — SHACL validation of every world instance (``kb.check_world``'s job):
-  :mod:`care_kb.kb.fastshacl` (queries parsed once) against the KB's pyshacl ``Validator``
-  (baseline only at 100 objects: it grows by ~30 ms per instance; the case runs up to 1,000).
+  :mod:`care_kb.kb.fastshacl` (each SPARQL constraint parsed once) against pyshacl on the
+  same shapes graph with rdflib parsing each query string per focus node (baseline only at
+  100 objects: it grows by ~30 ms per instance; the case runs up to 1,000).
 
 Wall-clock times are ``*_ms``; ``cpu_median_ms`` is the same calls' thread CPU time, which a
 loaded machine does not inflate.
@@ -43,13 +44,13 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import pyshacl
 from rdflib import RDF, Graph, Literal, URIRef
 from rdflib.plugins.sparql import prepareUpdate
 
 from care_kb.geometry import translation
 from care_kb.kb import CARE, PREFIXES, WORLD, KnowledgeBase, fastshacl
 from care_kb.kb.objects import add_pose
-from care_kb.kb.validation import Validator
 
 PLACES = 4  # a table holds PLACES x PLACES objects, 0.2 m apart
 TABLE = 0.8
@@ -274,9 +275,11 @@ def bench_size(
         reps_v = 1 if n_objects > 100 else 3
         fast_validate = timed(lambda i: fastshacl.violations(kb.graph, focus), reps_v, warmup=1)
         if n_objects <= 100:
-            slow_validate = timed(lambda i: Validator().validate(kb.graph, focus), 1, warmup=0)
+            shapes = fastshacl.focus_shapes(kb.graph, focus)
+            slow_validate = timed(lambda i: pyshacl.validate(kb.graph, shacl_graph=shapes, inference="none",
+                                                             inplace=True, allow_warnings=True), 1, warmup=0)
             rows.append(
-                record("validate_world", n_objects, fast_validate, "pyshacl_validator_focus", slow_validate)
+                record("validate_world", n_objects, fast_validate, "pyshacl_string_queries", slow_validate)
             )
         else:
             rows.append(record("validate_world", n_objects, fast_validate))

@@ -102,8 +102,16 @@ def violations(graph: Graph, focus: Sequence[URIRef] | None = None,
     """
     if focus is None:
         return _run(graph, _shapes())
+    shapes = focus_shapes(graph, focus, changed)
+    return [] if shapes is None else _run(graph, shapes)
+
+
+def focus_shapes(graph: Graph, focus: Sequence[URIRef], changed: Collection[URIRef] | None = None
+                 ) -> Graph | None:
+    """The shapes graph that :func:`violations` runs for ``focus`` (and ``changed``): the
+    shapes that target those nodes, retargeted to them by ``sh:targetNode``; None if none."""
     if not focus:
-        return []
+        return None
     targets = _shape_targets()
     targeting: dict[URIRef, list[URIRef]] = {}
     closure: dict[Any, set[Any]] = {}
@@ -117,18 +125,18 @@ def violations(graph: Graph, focus: Sequence[URIRef] | None = None,
             if _targets(graph, node, classes, tests):
                 targeting.setdefault(shape, []).append(node)
     if not targeting:
-        return []
+        return None
     if changed is not None and not set(changed) & _targeting_predicates():
-        shapes = _pruned(frozenset(targeting), frozenset(changed))
+        base = _pruned(frozenset(targeting), frozenset(changed))
     else:
-        shapes = _untargeted()
-    if shapes is None:
-        return []
-    shapes = _copy(shapes)
+        base = _untargeted()
+    if base is None:
+        return None
+    shapes = _copy(base)
     for shape, nodes in targeting.items():
         for node in nodes:
             shapes.add((shape, SH.targetNode, node))
-    return _run(graph, shapes)
+    return shapes
 
 
 def prepare_change_checks() -> None:

@@ -7,6 +7,8 @@ ranked. Cases, each timed over many steps of a hand moving toward a goal:
 * ``update_holding_3`` — the same scene holding the bottle: place + two pours (the held object
   carried by the commanded motion, an ROI target for the desk);
 * ``update_sponge_2`` — ``sponge_table``: place and wipe, inside wiping's sweep band;
+* ``update_sponge_fade_2`` — the same where the sponge starts, 14 cm up: above the band, in
+  its fade (both the approach and the sweep are computed);
 * ``update_cups_N`` — ``two_cups_symmetric`` with N extra empty cups on the desk (N + 3 pick
   candidates), to show the cost per candidate.
 
@@ -102,6 +104,11 @@ def main(argv: list[str] | None = None) -> int:
     kb.set_pose("sponge", sponge)
     lines.append(_case("update_sponge_2", kb, hand, "sponge", n))
 
+    kb = KnowledgeBase.from_scene("sponge_table")  # where it starts, 14 cm up: in the sweep's fade
+    sponge = kb.pose("sponge")
+    hand = sponge @ kb.grasps("sponge")[0].frame
+    lines.append(_case("update_sponge_fade_2", kb, hand, "sponge", n))
+
     for extra in (5, 20) if not args.quick else (5,):
         kb = KnowledgeBase.from_scene("two_cups_symmetric")
         for i in range(extra):
@@ -112,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.json:
             print(json.dumps(line))
         else:
-            print(f"{line['case']:<18} {line['candidates']:>3} candidates  "
+            print(f"{line['case']:<21} {line['candidates']:>3} candidates  "
                   f"median {line['median_ms']:.4f} ms  "
                   f"p99 {line['p99_ms']:.4f} ms  ({line['per_candidate_us']:.1f} µs each; "
                   f"ranking {line['baseline_median_ms']:.4f} ms)")

@@ -281,10 +281,34 @@ def test_pressing_into_the_surface_while_sweeping_counts_for_wiping() -> None:
     motion = Motion(on, commanded, "sponge", on @ grip)
     assert post.model.progress(wipe, motion) == pytest.approx(0.008, abs=1e-9)
     place = named(engine, "(place sponge table robot_arm)")
-    assert post.model.progress(place, motion) == pytest.approx(0.0, abs=1e-12)  # the table is a floor
+    # putting down counts the 4 mm pressed on into the table (the floor stops the distance,
+    # not the descent): wipe 8 mm ahead of place 4 mm
+    assert post.model.progress(place, motion) == pytest.approx(0.004, abs=1e-9)
     commanded[:3, 3] = on[:3, 3] + [0.0, 0.008, 0.004]  # along and up: 4 mm against
     motion = Motion(on, commanded, "sponge", on @ grip)
     assert post.model.progress(wipe, motion) == pytest.approx(0.004, abs=1e-9)
+    engine.close()
+
+
+def test_pressing_down_with_jitter_counts_for_putting_down() -> None:
+    # On the table, a person who pushes down to put the sponge down jitters sideways: 8 mm down,
+    # 2 and 1 mm across. Wiping counts the sideways √(2² + 1²) = 2.236 mm, putting down the 8 mm.
+    _kb, engine, post, hand, grip = sponge()
+    wipe, place = (named(engine, f"({a} sponge table robot_arm)") for a in ("wipe", "place"))
+    on = hand.copy()
+    on[2, 3] -= 0.14  # the sponge's bottom on the table top
+    commanded = on.copy()
+    commanded[:3, 3] += [0.002, 0.001, -0.008]
+    motion = Motion(on, commanded, "sponge", on @ grip)
+    assert post.model.progress(wipe, motion) == pytest.approx(math.sqrt(5e-6), abs=1e-9)
+    assert post.model.progress(place, motion) == pytest.approx(0.008, abs=1e-9)
+    # pressed in 8 mm, lifting 3 mm is 3 mm back up, away from putting it down
+    pressed = on.copy()
+    pressed[2, 3] -= 0.008
+    up = pressed.copy()
+    up[2, 3] += 0.003
+    lifted = post.model.progress(place, Motion(pressed, up, "sponge", pressed @ grip))
+    assert lifted == pytest.approx(-0.003, abs=1e-9)
     engine.close()
 
 

@@ -22,7 +22,9 @@ the nearest point of each grasp's circle about it, as ``align_grasp`` turns the 
 the hand) or any pose-valued class attribute
 (``toolframe``, ``pouring_frame``, …; its first value). A mover that is the held object moves
 with the hand; anything else stays where the KB says it is. A surface target is a floor: a
-mover pressed past its plane is as far from it as its projection. An action whose first phase has no
+mover pressed past its plane is as far from it as its projection, and pressing on into it counts
+as progress toward it: pushing an object down onto a table is putting it down (a sweep, below,
+does not count it: pressing while wiping is neither). An action whose first phase has no
 ``distance`` test falls back to the ranking's geometry: the hand (or the held object's frame)
 toward the focus's distance point.
 
@@ -430,7 +432,7 @@ class InteractionModel:
     def _offset(self, target: Target, q: Vec, motion: Motion) -> Vec:
         """``q`` minus its target point. A surface (ROI) is a floor, not a point: a mover past
         its plane — on the far side from the hand, pressed into it — is no farther from it than
-        its projection (pressing on is neither progress nor regress)."""
+        its projection; :meth:`progress` counts pressing on as going on down onto it."""
         a = _sub(q, self._nearest(target, q))
         if isinstance(target, _Roi):
             n = target.normal
@@ -438,6 +440,14 @@ class InteractionModel:
             if depth * _dot(_sub(motion.hand_now, target.p1), n) < 0.0:
                 a = (a[0] - depth * n[0], a[1] - depth * n[1], a[2] - depth * n[2])
         return a
+
+    @staticmethod
+    def _pressed(target: _Roi, q: Vec, motion: Motion) -> float:
+        """How far ``q`` is past the surface's plane, on the far side from the hand (m; 0 on
+        the hand's side)."""
+        n = target.normal
+        depth = _dot(_sub(q, target.p1), n)
+        return abs(depth) if depth * _dot(_sub(motion.hand_now, target.p1), n) < 0.0 else 0.0
 
     def progress(self, action: GroundAction, motion: Motion) -> float:
         """How much nearer the commanded motion brings the candidate's mover to its target (m;
@@ -456,6 +466,8 @@ class InteractionModel:
         b = self._offset(target, m1, motion)
         d0 = math.sqrt(_dot(a, a))
         gain = d0 - math.sqrt(_dot(b, b))
+        if isinstance(target, _Roi):  # pressing on into the surface: still going down onto it
+            gain += self._pressed(target, m1, motion) - self._pressed(target, m0, motion)
         band = spec.sweep_band
         if band is None or d0 >= (1.0 + SWEEP_FADE) * band:
             return gain

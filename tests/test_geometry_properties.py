@@ -4,7 +4,7 @@ import math
 import os
 
 import numpy as np
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from care_kb.geometry import (
@@ -215,6 +215,8 @@ def test_fixture_step_with_approach_never_passes_target(current, target, d, appr
 
 
 @given(points, points, st.lists(steps, min_size=1, max_size=40))
+@example(np.array([0.0, 0.0, 0.00390625]), np.array([0.0, 0.25, 0.0]),  # a CI draw: the first step
+         [np.array([0.0, 0.25, 0.0]), np.array([0.0, 0.0, 0.25])])     # stops 61 µm short, arrived
 def test_fixture_sequence_stays_on_segment(start, target, commands):
     # A user who keeps pushing towards the target (any sideways part, any size) moves along
     # the segment start -> target, gets monotonically closer and stops at the target.
@@ -222,8 +224,8 @@ def test_fixture_sequence_stays_on_segment(start, target, commands):
     p = start
     for d in commands:
         gap = float(np.linalg.norm(target - p))
-        if gap < 1e-12:
-            break  # arrived: the next phase takes over
+        if gap < ARRIVED:
+            break  # arrived (no line to follow within ARRIVED): the next phase takes over
         if d @ (target - p) < 0:
             d = -d
         new = fixture_step(p, target, d)

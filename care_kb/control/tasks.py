@@ -77,7 +77,7 @@ def _in_front_of(kb: KnowledgeBase, name: str, distance: float = 0.16) -> Callab
     return target
 
 
-def _carried_to(name: str, where: Array) -> Callable[[Observation], Array]:
+def carried_to(name: str, where: Array) -> Callable[[Observation], Array]:
     """The hand position that puts the held object's frame at ``where`` (the offset between
     object and hand is seen, not known)."""
     return lambda o: where - (o.position_of(name) - np.asarray(o.ee_position, dtype=float))
@@ -117,9 +117,9 @@ def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.10], latch=True, tolerance=0.02, dwell=0.1,
                 label="lift"),
         # A person watches the bottle, not the palm: it goes over its spot, then down.
-        SubGoal(_carried_to("bottle", spot + [0.0, 0.0, 0.05]), tolerance=0.01, dwell=0.2, label="carry"),
+        SubGoal(carried_to("bottle", spot + [0.0, 0.0, 0.05]), tolerance=0.01, dwell=0.2, label="carry"),
         # Down onto the spot itself: slowing as it nears the desk, the person corrects sideways.
-        SubGoal(_carried_to("bottle", spot), done=_not_holding, label="put down"),
+        SubGoal(carried_to("bottle", spot), done=_not_holding, label="put down"),
         SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]
 
@@ -150,9 +150,9 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
         # command's progress toward the bowl (pour.py), so a person keeps pushing that way.
         SubGoal(pour_toward(kb, "bottle", "bowl"), latch=True, tolerance=0.001,
                 done=_filled("bowl"), timeout=40.0, label="pour into bowl"),
-        SubGoal(_carried_to("bottle", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
+        SubGoal(carried_to("bottle", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
                 label="carry back"),
-        SubGoal(_carried_to("bottle", home - [0.0, 0.0, 0.02]), done=_not_holding, label="put down"),
+        SubGoal(carried_to("bottle", home - [0.0, 0.0, 0.02]), done=_not_holding, label="put down"),
         SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]
 
@@ -238,9 +238,9 @@ def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
                 timeout=15.0, label="stroke 2"),
         SubGoal(blade(kb, "wiper", _point_in("window", left + 0.20 * toward_robot)), tolerance=0.02,
                 dwell=0.1, label="leave"),
-        SubGoal(_carried_to("wiper", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
+        SubGoal(carried_to("wiper", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
                 label="carry back"),
-        SubGoal(_carried_to("wiper", home - [0.0, 0.0, 0.03]), done=_not_holding, label="put down"),
+        SubGoal(carried_to("wiper", home - [0.0, 0.0, 0.03]), done=_not_holding, label="put down"),
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.15], latch=True, tolerance=0.03, label="retreat"),
     ]
 

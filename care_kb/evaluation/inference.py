@@ -60,7 +60,7 @@ import numpy as np
 
 from care_kb.control.report import StepReport
 from care_kb.control.session import Session, observe
-from care_kb.control.tasks import pour_toward
+from care_kb.control.tasks import carried_to, pour_toward
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import OperatorParams, ScriptedOperator, SubGoal
 from care_kb.errors import UserError
@@ -100,11 +100,6 @@ def _grasp_point(kb: KnowledgeBase, name: str) -> Goal:
         return p + reach * toward / np.linalg.norm(toward) + np.array([0.0, 0.0, height])
 
     return target
-
-
-def _carried_to(name: str, where: Callable[[Observation], Array]) -> Goal:
-    """The hand position that puts the held object's frame at ``where(o)``."""
-    return lambda o: where(o) - (o.position_of(name) - np.asarray(o.ee_position, dtype=float))
 
 
 def _holding(name: str) -> Callable[[Observation], bool]:
@@ -157,7 +152,7 @@ def _pour(scene: str, cup: str) -> Intention:
 def _place_bottle(scene: str) -> Intention:
     def goals(kb: KnowledgeBase) -> list[SubGoal]:
         spot = kb.pose("bottle")[:3, 3] + [-0.06, 0.0, -LIFT]  # back down, a little nearer
-        return [SubGoal(_carried_to("bottle", lambda o: spot - [0.0, 0.0, 0.02]), done=_not_holding,
+        return [SubGoal(carried_to("bottle", spot - [0.0, 0.0, 0.02]), done=_not_holding,
                         label="put the bottle down")]
 
     return Intention(scene, "place bottle", "(place bottle desk robot_arm)", goals, hold="bottle")
@@ -168,7 +163,7 @@ def _place_sponge(scene: str) -> Intention:
         top = _table_top(kb)
         spot = kb.pose("sponge")[:3, 3].copy()
         spot[2] = top - 0.02
-        return [SubGoal(_carried_to("sponge", lambda o: spot), done=_not_holding, label="put it down")]
+        return [SubGoal(carried_to("sponge", spot), done=_not_holding, label="put it down")]
 
     return Intention(scene, "place sponge", "(place sponge table robot_arm)", goals)
 
@@ -183,8 +178,8 @@ def _wipe_table(scene: str) -> Intention:
         land = start + [0.0, 0.22, (top + 0.002) - start[2]]
         end = start + [0.0, 0.36, (top - 0.01) - start[2]]
         return [
-            SubGoal(_carried_to("sponge", lambda o: land), tolerance=0.01, label="glide onto it"),
-            SubGoal(_carried_to("sponge", lambda o: end), tolerance=0.02, timeout=10.0, label="stroke"),
+            SubGoal(carried_to("sponge", land), tolerance=0.01, label="glide onto it"),
+            SubGoal(carried_to("sponge", end), tolerance=0.02, timeout=10.0, label="stroke"),
         ]
 
     return Intention(scene, "wipe table", "(wipe sponge table robot_arm)", goals)

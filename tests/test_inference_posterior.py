@@ -22,7 +22,7 @@ from care_kb.inference import (
     Motion,
     PosteriorParams,
 )
-from care_kb.inference.interaction import _Roi
+from care_kb.inference.motion import Roi
 from care_kb.kb import KnowledgeBase
 from care_kb.kb.holding import put_in_hand
 from care_kb.symbolic import GroundAction, apply_effects
@@ -408,7 +408,7 @@ vec = st.tuples(*(st.floats(-1.0, 1.0) for _ in range(3)))
 @given(vec, vec)
 def test_roi_projection_agrees_with_the_geometry_module(q: tuple, offset: tuple) -> None:
     roi = np.array([[0.3, -0.6, 0.72], [1.0, -0.6, 0.72], [0.3, 0.6, 0.72]]) + np.asarray(offset) * 0.1
-    fast = _Roi.of(roi)
+    fast = Roi.of(roi)
     assert fast is not None
     assert np.allclose(fast.point(q), roi_distance_point(roi, np.asarray(q)), atol=1e-12)
 

@@ -24,7 +24,9 @@ from care_kb.inference.geometric import (
     GeometricRegistry,
 )
 from care_kb.inference.graph import Edge, GraphStats, IntentionGraph
-from care_kb.inference.interaction import Interaction, InteractionModel, Motion
+from care_kb.inference.interaction import InteractionModel
+from care_kb.inference.interaction_points import Interaction
+from care_kb.inference.motion import Motion
 from care_kb.inference.points import DistancePoints
 from care_kb.inference.posterior import (
     Belief,

@@ -21,7 +21,8 @@ import numpy.typing as npt
 from care_kb.errors import UserError
 from care_kb.inference.geometric import GeometricRegistry
 from care_kb.inference.graph import IntentionGraph
-from care_kb.inference.interaction import Interaction, InteractionModel, read_interactions
+from care_kb.inference.interaction import InteractionModel
+from care_kb.inference.interaction_points import Interaction, read_interactions
 from care_kb.inference.posterior import IntentionPosterior, PosteriorParams
 from care_kb.inference.query import feasible
 from care_kb.inference.ranking import Candidate, default_ee, rank

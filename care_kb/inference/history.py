@@ -29,7 +29,7 @@ import numpy as np
 from care_kb.errors import UserError
 from care_kb.geometry import pose_from_xyz_quat
 from care_kb.inference.engine import IntentionEngine
-from care_kb.inference.interaction import Motion
+from care_kb.inference.motion import Motion
 from care_kb.inference.posterior import Belief, PosteriorParams
 from care_kb.kb import KnowledgeBase
 from care_kb.symbolic import apply_effects

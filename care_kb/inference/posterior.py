@@ -72,7 +72,8 @@ import numpy as np
 import numpy.typing as npt
 
 from care_kb.errors import UserError
-from care_kb.inference.interaction import InteractionModel, Motion
+from care_kb.inference.interaction import InteractionModel
+from care_kb.inference.motion import Motion
 from care_kb.inference.ranking import Candidate
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.symbolic.types import GroundAction

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 import rdflib
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from care_kb.errors import UserError
@@ -415,6 +415,7 @@ def test_roi_projection_agrees_with_the_geometry_module(q: tuple, offset: tuple)
 
 @settings(max_examples=60, deadline=None)
 @given(vec, vec, st.sampled_from(["two_cups_symmetric", "sponge_table"]))
+@example((-1.0, 0.0, -0.75), (-1.0, 0.0, -1.0), "sponge_table")  # below the table, beside it
 def test_progress_never_exceeds_the_distance_moved(start: tuple, step: tuple, scene: str) -> None:
     kb = KNOWN[scene]
     engine, post = kb

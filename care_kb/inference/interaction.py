@@ -244,6 +244,12 @@ class InteractionModel:
         gain = d0 - math.sqrt(dot(b, b))
         if isinstance(target, Roi):  # pressing on into the surface: still going down onto it
             gain += self._pressed(target, m1, motion) - self._pressed(target, m0, motion)
+            # beside the ROI and below its plane the press and the in-plane distance change
+            # along orthogonal directions: their sum could exceed the step (√2 of it), and no
+            # step brings the mover nearer, or farther, than its own length
+            step = sub(m1, m0)
+            length = math.sqrt(dot(step, step))
+            gain = min(length, max(-length, gain))
         band = spec.sweep_band
         if band is None or d0 >= (1.0 + SWEEP_FADE) * band:
             return gain

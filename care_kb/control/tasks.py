@@ -61,10 +61,10 @@ def _grasp_point(kb: KnowledgeBase, name: str) -> Callable[[Observation], Array]
     return lambda o: o.position_of(name) + np.array([0.0, 0.0, height])
 
 
-def _in_front_of(kb: KnowledgeBase, name: str, distance: float = 0.16) -> Callable[[Observation], Array]:
-    """A point at the object's grasp height, ``distance`` from it toward the arm's base: a
-    person brings the open hand level with the object before moving in, so that the fingers
-    do not come down on it from above."""
+def in_front_of(kb: KnowledgeBase, name: str, distance: float = 0.16) -> Callable[[Observation], Array]:
+    """A point at the object's grasp height, ``distance`` from it toward the arm's base (the
+    person's side): a person brings the open hand level with the object before moving in, so
+    that the fingers do not come down on it from above."""
     height = float(kb.grasps(name)[0].frame[2, 3])
     base = kb.pose(kb.instances(CARE.Manipulator)[0])[:3, 3]
 
@@ -110,7 +110,7 @@ def pick_place_spot(kb: KnowledgeBase, start: Callable[[str], Array]) -> Array:
 def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
     spot = pick_place_spot(kb, kb.pose)
     return [
-        SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
+        SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
                 label="in front of bottle"),
         SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
                 patience=PATIENCE, label="reach bottle"),
@@ -139,7 +139,7 @@ def _pick_place_done(kb: KnowledgeBase, sim: Any) -> bool:
 def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
     home = kb.pose("bottle")[:3, 3].copy()
     return [
-        SubGoal(_in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
+        SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
                 label="in front of bottle"),
         SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
                 patience=PATIENCE, label="reach bottle"),

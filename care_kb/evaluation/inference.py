@@ -60,11 +60,11 @@ import numpy as np
 
 from care_kb.control.report import StepReport
 from care_kb.control.session import Session, observe
-from care_kb.control.tasks import carried_to, pour_toward
+from care_kb.control.tasks import carried_to, in_front_of, pour_toward
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import OperatorParams, ScriptedOperator, SubGoal
 from care_kb.errors import UserError
-from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb import KnowledgeBase
 from care_kb.kb.holding import put_in_hand
 
 from .study import ExtraResult, StudyConfig
@@ -90,16 +90,7 @@ def _grasp_point(kb: KnowledgeBase, name: str) -> Goal:
     """Where the hand holds the object: its grasp's distance from it, on the side facing the
     arm's base (the person's side), at the grasp's height."""
     grasp = kb.grasps(name)[0].frame[:3, 3]
-    reach, height = float(np.hypot(grasp[0], grasp[1])), float(grasp[2])
-    base = kb.pose(kb.instances(CARE.Manipulator)[0])[:3, 3]
-
-    def target(o: Observation) -> Array:
-        p = o.position_of(name)
-        toward = base - p
-        toward[2] = 0.0
-        return p + reach * toward / np.linalg.norm(toward) + np.array([0.0, 0.0, height])
-
-    return target
+    return in_front_of(kb, name, distance=float(np.hypot(grasp[0], grasp[1])))
 
 
 def _holding(name: str) -> Callable[[Observation], bool]:

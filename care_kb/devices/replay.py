@@ -14,13 +14,13 @@ has; a loop stepping at the recorded times therefore gets exactly the recorded c
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
 from care_kb.errors import UserError
+from care_kb.jsonlines import read_json_lines
 
 from .base import DofMask, InputDevice, Twist
 
@@ -30,23 +30,11 @@ _TIME_EPS = 1e-9
 def load_log(path: str | Path) -> list[tuple[float, Twist | None]]:
     """The ``(t, command)`` records of a JSON-Lines log; ``UserError`` on a malformed line."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise UserError(f"replay log {p}: cannot read ({exc.strerror or exc})") from exc
     records: list[tuple[float, Twist | None]] = []
     expected = 'expected a JSON object with "t" (seconds) and "command" (6 numbers or null)'
     last_t = -math.inf
-    for number, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
-            continue
+    for number, obj in read_json_lines(p, f"replay log {p}", expected):
         where = f"replay log {p}, line {number}"
-        try:
-            obj = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise UserError(f"{where}: not valid JSON ({exc.msg}); {expected}") from None
-        if not isinstance(obj, dict):
-            raise UserError(f"{where}: got a JSON {type(obj).__name__}; {expected}")
         if "t" not in obj or "command" not in obj:
             missing = [k for k in ("t", "command") if k not in obj]
             raise UserError(f"{where}: missing {', '.join(repr(k) for k in missing)}; {expected}")

@@ -17,7 +17,6 @@ reachability may differ from the run's at the edge of the workspace.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -31,6 +30,7 @@ from care_kb.geometry import pose_from_xyz_quat
 from care_kb.inference.engine import IntentionEngine
 from care_kb.inference.motion import Motion
 from care_kb.inference.posterior import Belief, PosteriorParams
+from care_kb.jsonlines import read_json_lines
 from care_kb.kb import KnowledgeBase
 from care_kb.symbolic import apply_effects
 
@@ -68,20 +68,7 @@ class Replay:
 
 def read_history(path: str | Path) -> Iterator[dict[str, Any]]:
     """The rows of a JSON Lines history; UserError naming the line of a malformed one."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise UserError(f"--history {path}: cannot read it ({exc.strerror or exc})") from None
-    for number, line in enumerate(text.splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise UserError(f"--history {path}, line {number}: not JSON ({exc.msg})") from None
-        if not isinstance(row, dict):
-            raise UserError(f"--history {path}, line {number}: expected a JSON object per line")
+    for number, row in read_json_lines(path, f"--history {path}", "expected a JSON object per line"):
         row["_line"] = number
         yield row
 

@@ -36,7 +36,8 @@ class Task:
     success: Check
 
 
-def _holding(name: str) -> Callable[[Observation], bool]:
+def holding(name: str) -> Callable[[Observation], bool]:
+    """Whether the person sees ``name`` in the hand (a sub-goal's ``done`` or ``skip``)."""
     return lambda o: o.facts.get("holding") == name
 
 
@@ -50,7 +51,8 @@ def _filled(name: str) -> Callable[[Observation], bool]:
     return lambda o: _seen(o, "filled", name)
 
 
-def _not_holding(o: Observation) -> bool:
+def not_holding(o: Observation) -> bool:
+    """Whether the hand is empty, as the person sees it."""
     return o.facts.get("holding") is None
 
 
@@ -110,16 +112,16 @@ def pick_place_spot(kb: KnowledgeBase, start: Callable[[str], Array]) -> Array:
 def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
     spot = pick_place_spot(kb, kb.pose)
     return [
-        SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
+        SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=holding("bottle"),
                 label="in front of bottle"),
-        SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
+        SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=holding("bottle"),
                 patience=PATIENCE, label="reach bottle"),
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.10], latch=True, tolerance=0.02, dwell=0.1,
                 label="lift"),
         # A person watches the bottle, not the palm: it goes over its spot, then down.
         SubGoal(carried_to("bottle", spot + [0.0, 0.0, 0.05]), tolerance=0.01, dwell=0.2, label="carry"),
         # Down onto the spot itself: slowing as it nears the desk, the person corrects sideways.
-        SubGoal(carried_to("bottle", spot), done=_not_holding, label="put down"),
+        SubGoal(carried_to("bottle", spot), done=not_holding, label="put down"),
         SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]
 
@@ -139,9 +141,9 @@ def _pick_place_done(kb: KnowledgeBase, sim: Any) -> bool:
 def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
     home = kb.pose("bottle")[:3, 3].copy()
     return [
-        SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=_holding("bottle"),
+        SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=holding("bottle"),
                 label="in front of bottle"),
-        SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=_holding("bottle"),
+        SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=holding("bottle"),
                 patience=PATIENCE, label="reach bottle"),
         # Well clear of the desk (the autonomous lift stops at the place clearance).
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.12], latch=True, tolerance=0.02,
@@ -152,7 +154,7 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
                 done=_filled("bowl"), timeout=40.0, label="pour into bowl"),
         SubGoal(carried_to("bottle", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
                 label="carry back"),
-        SubGoal(carried_to("bottle", home - [0.0, 0.0, 0.02]), done=_not_holding, label="put down"),
+        SubGoal(carried_to("bottle", home - [0.0, 0.0, 0.02]), done=not_holding, label="put down"),
         SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]
 
@@ -224,7 +226,7 @@ def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
     blade = _tool_at  # shorthand
     return [
         SubGoal(_point_in("wiper", kb.grasps("wiper")[0].frame[:3, 3] - [0.0, 0.0, 0.08]),
-                tolerance=0.005, done=_holding("wiper"), patience=PATIENCE,
+                tolerance=0.005, done=holding("wiper"), patience=PATIENCE,
                 label="reach wiper"),
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.15], latch=True, tolerance=0.02, dwell=0.1,
                 label="lift"),
@@ -240,7 +242,7 @@ def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
                 dwell=0.1, label="leave"),
         SubGoal(carried_to("wiper", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
                 label="carry back"),
-        SubGoal(carried_to("wiper", home - [0.0, 0.0, 0.03]), done=_not_holding, label="put down"),
+        SubGoal(carried_to("wiper", home - [0.0, 0.0, 0.03]), done=not_holding, label="put down"),
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.15], latch=True, tolerance=0.03, label="retreat"),
     ]
 
@@ -267,9 +269,9 @@ def _drawer_goals(kb: KnowledgeBase) -> list[SubGoal]:
         return lambda o: (drawer0 @ np.append(local, 1.0))[:3]
 
     return [
-        SubGoal(at(handle + 0.22 * out), tolerance=0.03, dwell=0.1, skip=_holding("drawer"),
+        SubGoal(at(handle + 0.22 * out), tolerance=0.03, dwell=0.1, skip=holding("drawer"),
                 label="in front of handle"),
-        SubGoal(at(handle + 0.06 * out), tolerance=0.003, done=_holding("drawer"),
+        SubGoal(at(handle + 0.06 * out), tolerance=0.003, done=holding("drawer"),
                 patience=PATIENCE, label="reach handle"),
         SubGoal(at(beyond), tolerance=0.003, done=lambda o: _seen(o, "open", "drawer"), timeout=30.0,
                 label="pull open"),

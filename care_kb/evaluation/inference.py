@@ -60,7 +60,7 @@ import numpy as np
 
 from care_kb.control.report import StepReport
 from care_kb.control.session import Session, observe
-from care_kb.control.tasks import carried_to, in_front_of, pour_toward
+from care_kb.control.tasks import carried_to, holding, in_front_of, not_holding, pour_toward
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import OperatorParams, ScriptedOperator, SubGoal
 from care_kb.errors import UserError
@@ -93,14 +93,6 @@ def _grasp_point(kb: KnowledgeBase, name: str) -> Goal:
     return in_front_of(kb, name, distance=float(np.hypot(grasp[0], grasp[1])))
 
 
-def _holding(name: str) -> Callable[[Observation], bool]:
-    return lambda o: o.facts.get("holding") == name
-
-
-def _not_holding(o: Observation) -> bool:
-    return o.facts.get("holding") is None
-
-
 def _filled(name: str) -> Callable[[Observation], bool]:
     def filled(o: Observation) -> bool:
         table = o.facts.get("filled")
@@ -129,7 +121,7 @@ def _pick(scene: str, name: str) -> Intention:
     the pick's own phases turn the hand and guide it in. (The task scripts line the hand up in
     front of the object first; a detour is no test of which object the person heads for.)"""
     return Intention(scene, f"pick {name}", f"(pick {name} desk robot_arm)", lambda kb: [
-        SubGoal(_grasp_point(kb, name), tolerance=0.005, done=_holding(name), label=f"reach {name}"),
+        SubGoal(_grasp_point(kb, name), tolerance=0.005, done=holding(name), label=f"reach {name}"),
     ])
 
 
@@ -143,7 +135,7 @@ def _pour(scene: str, cup: str) -> Intention:
 def _place_bottle(scene: str) -> Intention:
     def goals(kb: KnowledgeBase) -> list[SubGoal]:
         spot = kb.pose("bottle")[:3, 3] + [-0.06, 0.0, -LIFT]  # back down, a little nearer
-        return [SubGoal(carried_to("bottle", spot - [0.0, 0.0, 0.02]), done=_not_holding,
+        return [SubGoal(carried_to("bottle", spot - [0.0, 0.0, 0.02]), done=not_holding,
                         label="put the bottle down")]
 
     return Intention(scene, "place bottle", "(place bottle desk robot_arm)", goals, hold="bottle")
@@ -154,7 +146,7 @@ def _place_sponge(scene: str) -> Intention:
         top = _table_top(kb)
         spot = kb.pose("sponge")[:3, 3].copy()
         spot[2] = top - 0.02
-        return [SubGoal(carried_to("sponge", spot), done=_not_holding, label="put it down")]
+        return [SubGoal(carried_to("sponge", spot), done=not_holding, label="put it down")]
 
     return Intention(scene, "place sponge", "(place sponge table robot_arm)", goals)
 

@@ -271,11 +271,20 @@ def test_sponge_moving_along_the_table_means_wiping_and_straight_down_means_plac
     engine.close()
 
 
+def stroke(post: IntentionPosterior, at: np.ndarray, grip: np.ndarray, step: Any, n: int = 10) -> None:
+    """Give the model a stroke so far: ``n`` commanded steps of ``step`` (m) from ``at``."""
+    for _ in range(n):
+        commanded = at.copy()
+        commanded[:3, 3] += step
+        post.model.advance(Motion(at, commanded, "sponge", at @ grip))
+
+
 def test_pressing_into_the_surface_while_sweeping_counts_for_wiping() -> None:
     _kb, engine, post, hand, grip = sponge()
     wipe = named(engine, "(wipe sponge table robot_arm)")
     on = hand.copy()
     on[2, 3] -= 0.14  # the sponge's bottom on the table top
+    stroke(post, on, grip, [0.0, 0.001, 0.0])  # a stroke along y so far
     commanded = on.copy()
     commanded[:3, 3] += [0.0, 0.008, -0.004]  # along and into the table
     motion = Motion(on, commanded, "sponge", on @ grip)
@@ -292,7 +301,8 @@ def test_pressing_into_the_surface_while_sweeping_counts_for_wiping() -> None:
 
 def test_pressing_down_with_jitter_counts_for_putting_down() -> None:
     # On the table, a person who pushes down to put the sponge down jitters sideways: 8 mm down,
-    # 2 and 1 mm across. Wiping counts the sideways √(2² + 1²) = 2.236 mm, putting down the 8 mm.
+    # 2 and 1 mm across. Putting down counts the 8 mm; wiping only the sideways motion along the
+    # stroke so far: none without one, the 1 mm along y after a stroke along y (not √5 mm).
     _kb, engine, post, hand, grip = sponge()
     wipe, place = (named(engine, f"({a} sponge table robot_arm)") for a in ("wipe", "place"))
     on = hand.copy()
@@ -300,7 +310,9 @@ def test_pressing_down_with_jitter_counts_for_putting_down() -> None:
     commanded = on.copy()
     commanded[:3, 3] += [0.002, 0.001, -0.008]
     motion = Motion(on, commanded, "sponge", on @ grip)
-    assert post.model.progress(wipe, motion) == pytest.approx(math.sqrt(5e-6), abs=1e-9)
+    assert post.model.progress(wipe, motion) == 0.0
+    stroke(post, on, grip, [0.0, 0.001, 0.0])
+    assert post.model.progress(wipe, motion) == pytest.approx(0.001, abs=1e-9)
     assert post.model.progress(place, motion) == pytest.approx(0.008, abs=1e-9)
     # pressed in 8 mm, lifting 3 mm is 3 mm back up, away from putting it down
     pressed = on.copy()
@@ -317,6 +329,7 @@ def test_above_the_sweep_band_the_sweep_fades_into_the_approach() -> None:
     wipe, place = (named(engine, f"({a} sponge table robot_arm)") for a in ("wipe", "place"))
     on = hand.copy()
     on[2, 3] -= 0.14  # the sponge's bottom (wiping's toolframe) on the table top
+    stroke(post, on, grip, [0.0, 0.001, 0.0])
 
     def progresses(height: float) -> tuple[float, float]:
         at = on.copy()
@@ -336,6 +349,50 @@ def test_above_the_sweep_band_the_sweep_fades_into_the_approach() -> None:
     assert w == pytest.approx(0.004, abs=1e-9) and w == pytest.approx(p, abs=1e-12)
     w, _ = progresses(0.09)  # inside the band: the sweep alone
     assert w == pytest.approx(0.008, abs=1e-9)
+    engine.close()
+
+
+def test_a_sweep_counts_the_motion_along_the_stroke_so_far() -> None:
+    _kb, engine, post, hand, grip = sponge()
+    wipe = named(engine, "(wipe sponge table robot_arm)")
+    on = hand.copy()
+    on[2, 3] -= 0.14 - 0.02  # 2 cm above the table: inside the sweep band
+
+    def progress(step: Any) -> float:
+        commanded = on.copy()
+        commanded[:3, 3] += step
+        return post.model.progress(wipe, Motion(on, commanded, "sponge", on @ grip))
+
+    stroke(post, on, grip, [0.0, 0.001, 0.0])  # stroking along +y
+    assert progress([0.0, 0.008, 0.0]) == pytest.approx(0.008, abs=1e-12)  # on along it
+    assert progress([0.008, 0.0, 0.0]) == pytest.approx(0.0, abs=1e-12)  # across it: no stroke
+    assert progress([0.0, -0.008, 0.0]) == pytest.approx(-0.008, abs=1e-12)  # back against it
+    # along the diagonal: cos 45° of it; a new stroke along +x takes over within a few cm
+    assert progress([0.004, 0.004, 0.0]) == pytest.approx(0.004, abs=1e-12)
+    stroke(post, on, grip, [0.001, 0.0, 0.0], n=60)  # 6 cm along +x: the y stroke forgotten
+    assert progress([0.008, 0.0, 0.0]) == pytest.approx(0.008, rel=1e-3)
+    # the stroke's own memory: 1 cm along +y from rest is 1 cm forgetting 2 cm per metre
+    post.model.reset()
+    stroke(post, on, grip, [0.0, 0.001, 0.0])
+    keep = math.exp(-0.001 / 0.02)
+    assert post.model.stroke[1] == pytest.approx(0.001 * sum(keep ** i for i in range(10)), abs=1e-15)
+
+
+def test_a_hand_trembling_at_the_table_is_not_taken_for_wiping() -> None:
+    # Straight down onto the table, then held there with a tremor (zero-mean steps in every
+    # direction, 0.5 mm each): a tremor strokes nowhere, so it is no evidence for wiping.
+    _kb, engine, post, hand, grip = sponge()
+    place = named(engine, "(place sponge table robot_arm)")
+    trace = stream(engine, post, hand, hand[:3, 3] - [0.0, 0.0, 0.13], grip=grip, held="sponge")
+    assert trace[-1][1].probability(place) > 0.9
+    at = hand.copy()
+    at[:3, 3] = hand[:3, 3] - [0.0, 0.0, 0.13]
+    rng = np.random.default_rng(3)
+    for _ in range(600):
+        commanded = at.copy()
+        commanded[:3, 3] += 0.0005 * rng.standard_normal(3) / math.sqrt(3)
+        belief = post.update(engine.candidates(ee=at[:3, 3]), Motion(at, commanded, "sponge", at @ grip), DT)
+    assert belief.probability(place) > 0.5
     engine.close()
 
 

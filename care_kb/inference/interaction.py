@@ -31,8 +31,13 @@ toward the focus's distance point.
 **Sweeping activities.** ``care:sweepBand B`` on an activity (wiping: ``B`` m) says it is
 performed by moving *along* its target: within ``B`` of the target, the progress it counts is
 the displacement parallel to the surface (the ROI plane, else perpendicular to the line to the
-target), less any motion out of it (toward the hand's side; pressing into the surface, as a
-person wiping does, costs nothing) — the approach itself is complete there. This is
+target) *in the direction of the stroke so far* — the commanded motion of the last
+:data:`STROKE_LENGTH` of path, parallel to the surface — less any motion out of it (toward the
+hand's side; pressing into the surface, as a person wiping does, costs nothing); the approach
+itself is complete there. Measured along the stroke, a tremor or a hand hovering over its spot
+(steps to and fro, every way) adds up to nothing, where counting each step's sideways length
+read it as wiping: a put-down held at the table drifted to "wipe" at 0.99 (issue 8). A stroke
+that turns is followed within about ``STROKE_LENGTH·ln 2`` (1.4 cm). This is
 thesis 6.2.2's cue for telling wiping a table from putting something on it: "whether the user
 is moving towards the table or parallel to it". Between ``B`` and ``(1 + SWEEP_FADE)·B`` the
 progress is a blend, ``(1 − w)·approach + w·sweep`` with ``w`` falling linearly from 1 at ``B``
@@ -65,6 +70,9 @@ Array = npt.NDArray[np.float64]
 SWEEP_FADE = 1.0
 """Above a sweep band ``B`` the sweep's share of the progress falls linearly from 1 at ``B`` to
 0 at ``(1 + SWEEP_FADE)·B`` (the approach's share rises): no cliff at the band's edge."""
+STROKE_LENGTH = 0.02
+"""The stroke a sweep is measured along: the commanded motion of the last few centimetres, an
+exponentially forgetting sum over this much path (m)."""
 
 
 class InteractionModel:
@@ -79,6 +87,20 @@ class InteractionModel:
         self._axes: dict[str, Vec | None] = {}
         # world targets per (object, attribute), valid while the object's cached pose is the same
         self._world: dict[tuple[str, str], tuple[object, Target | None]] = {}
+        self.stroke: Vec = (0.0, 0.0, 0.0)
+        """The commanded hand motion of the last :data:`STROKE_LENGTH` of path, summed with
+        forgetting (:meth:`advance`)."""
+
+    def advance(self, motion: Motion) -> None:
+        """Add this step's commanded motion to the stroke (after its progress is scored: a
+        step is measured along the stroke before it, not along itself)."""
+        d = sub(motion.hand_next, motion.hand_now)
+        keep = math.exp(-math.sqrt(dot(d, d)) / STROKE_LENGTH)
+        s = self.stroke
+        self.stroke = (keep * s[0] + d[0], keep * s[1] + d[1], keep * s[2] + d[2])
+
+    def reset(self) -> None:
+        self.stroke = (0.0, 0.0, 0.0)
 
     def forget(self, names: Iterable[str]) -> None:
         """Class data of these objects may have changed (added, removed, retyped, edited)."""
@@ -253,7 +275,7 @@ class InteractionModel:
         band = spec.sweep_band
         if band is None or d0 >= (1.0 + SWEEP_FADE) * band:
             return gain
-        sweep = self._sweep(target, a, d0, m0, m1, motion)
+        sweep = self._sweep(target, a, d0, m0, m1, motion, self.stroke)
         if sweep is None:
             return gain
         if d0 < band:
@@ -262,9 +284,10 @@ class InteractionModel:
         return (1.0 - w) * gain + w * sweep
 
     @staticmethod
-    def _sweep(target: Target, a: Vec, d0: float, m0: Vec, m1: Vec, motion: Motion) -> float | None:
-        """The sweep's progress: the motion along the surface, less the motion out of it (None:
-        on a point target, no direction to sweep across)."""
+    def _sweep(target: Target, a: Vec, d0: float, m0: Vec, m1: Vec, motion: Motion,
+               stroke: Vec) -> float | None:
+        """The sweep's progress: the motion along the surface *in the stroke's direction*, less
+        the motion out of it (None: on a point target, no direction to sweep across)."""
         # Sweeping near the target: progress is the motion along the surface; the approach is
         # over, and only motion out of the surface — toward the side the hand is on — counts
         # against it (pressing into it, as a person wiping does, does not).
@@ -280,7 +303,14 @@ class InteractionModel:
         delta = sub(m1, m0)
         k = dot(delta, n)
         along = (delta[0] - k * n[0], delta[1] - k * n[1], delta[2] - k * n[2])
-        return math.sqrt(dot(along, along)) - max(0.0, k)
+        h = dot(stroke, n)
+        trend = (stroke[0] - h * n[0], stroke[1] - h * n[1], stroke[2] - h * n[2])
+        size = math.sqrt(dot(trend, trend))
+        along_stroke = dot(along, trend) / size if size > 1e-12 else 0.0
+        return along_stroke - max(0.0, k)
 
     def progresses(self, candidates: Sequence[Candidate], motion: Motion) -> list[float]:
-        return [self.progress(c.action, motion) for c in candidates]
+        """Every candidate's progress this step; then the step joins the stroke."""
+        out = [self.progress(c.action, motion) for c in candidates]
+        self.advance(motion)
+        return out

@@ -218,6 +218,7 @@ class IntentionPosterior:
 
     def reset(self) -> None:
         self.filter.reset()
+        self.model.reset()
         self.belief = Belief()
 
     def log_prior(self, focus: str) -> float:

@@ -240,3 +240,29 @@ def test_two_wiping_strokes_stay_on_the_window():
     assert tool_arr[:, 1].max() == pytest.approx(0.46)  # the stroke reached the edge and slid along it
     results = drive(runner, view, along([-1.0, 0.0, 0.0]), 20)
     assert results[-1].done  # contact broken: wiped
+
+
+def test_a_held_release_waits_for_may_let_go_and_is_asked_only_at_the_release():
+    kb = pouring_kb()
+    view = holding(kb, "bottle", translation([0.55, -0.15, 0.90]))
+    runner, _ = runner_for(kb, "place", ("bottle", "desk", "robot_arm"), view)
+    asked: list[float] = []
+    allowed = False
+
+    def may_let_go() -> bool:
+        asked.append(float(view.pose("bottle")[2, 3]))
+        return allowed
+
+    down = along([0, 0, -1], 0.004)
+    results = []
+    for _ in range(44):  # 18 cm above the desk, 4 mm a step: within its 1 cm from the 43rd
+        current = view.frame("ee")
+        res = runner.step(down(current), current, may_let_go)
+        results.append(res)
+        view.set_frames(res.frame)
+    assert not any(r.skills for r in results) and runner.phase == 1  # held in the carry phase
+    assert asked and all(z < 0.73 for z in asked)  # asked only within the release's 1 cm
+    allowed = True
+    current = view.frame("ee")
+    res = runner.step(current, current, may_let_go)
+    assert res.skills == (Skill("release", "bottle"),) and runner.phase == 2

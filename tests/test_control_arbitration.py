@@ -131,3 +131,31 @@ def test_no_flicker_between_two_cups() -> None:
         chosen = [e["action"] for r in reports for e in r.events if e["kind"] == "candidate"]
         assert chosen == ["(pick cup_left desk robot_arm)"], chosen
         assert reports[-1].activity == "(pick cup_left desk robot_arm)" and reports[-1].phase >= 1
+
+
+def test_a_put_down_lets_go_only_once_the_posterior_is_sure_the_sponge_is_not_for_wiping(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # The posterior held at place 0.7 / wipe 0.3: place is selected and engages 8 cm up, but at
+    # the table — where wiping could engage too — it does not let go below the arbiter's
+    # ``full`` (0.9); at 0.95 it does, on the next step.
+    with Session.from_scene("sponge_table", seed=0) as s:
+        place, wipe = (next(c.action for c in s.controller.ranking.candidates(s.controller.ee[:3, 3])
+                            if c.action.name == name) for name in ("place", "wipe"))
+        p_place = 0.7
+
+        def held_belief(*_args: object) -> Belief:
+            s.controller.posterior.belief = Belief((place, wipe), (p_place, 1.0 - p_place))
+            return s.controller.posterior.belief
+
+        monkeypatch.setattr(s.controller.posterior, "update", held_belief)
+        start = s.sim.object_pose("sponge")[:3, 3]
+        reports = run_toward(s, np.array([start[0], start[1], 0.72 - 0.005]), 4.0)
+        on_table = [r for r in reports if s.sim.bound and r.activity == str(place)]
+        assert reports[-1].activity == str(place) and reports[-1].phase == 1  # engaged, held
+        assert s.sim.bound == "sponge" and on_table
+        assert s.sim.object_pose("sponge")[2, 3] < 0.72 + 0.01  # within the release's 1 cm
+        p_place = 0.95
+        done = [s.step([0.0] * 6, DT) for _ in range(100)]
+        assert done[0].phase == 2 and any(e["kind"] == "skill" for e in done[0].events)  # at once
+        assert any(e["kind"] == "activity_done" and e["action"] == str(place) for r in done for e in r.events)
+        assert s.sim.bound is None

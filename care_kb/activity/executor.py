@@ -21,6 +21,9 @@ the skills to run:
 * **end-effector** constraints emit their skills once, when their phase is entered; all
   motion is held (the current frame is returned) until the executor reports every skill done
   with :meth:`ActivityRunner.skill_done`. Geometric constraints of the same phase run after.
+  A phase that lets go of the held object (a ``release``) is entered only when the caller's
+  ``may_let_go`` says so (asked then, not every step): the controller holds a put-down while
+  the command history still says the user may mean to keep the object (wipe with it).
 * **autonomous** geometric functions (the lift after a grasp, the return upright after
   pouring; see :func:`~care_kb.activity.functions.common.autonomous`) move on under a zero
   command and stop at their end.
@@ -156,8 +159,10 @@ class ActivityRunner:
 
     def releases(self) -> bool:
         """Whether the activity lets go of what the hand holds (an end-effector ``release``)."""
-        return any(bc.constraint.type is ConstraintType.END_EFFECTOR and bc.constraint.function == "release"
-                   for phase in self._phases for bc in phase)
+        return any(self._releases_in(i) for i in range(1, len(self._phases) + 1))
+
+    def _releases_in(self, index: int) -> bool:
+        return any(bc.constraint.function == "release" for bc in self._of(index, ConstraintType.END_EFFECTOR))
 
     def ready(self) -> bool:
         """Whether the first phase would be entered now: the controller's test of which of
@@ -180,10 +185,12 @@ class ActivityRunner:
         label = self.activity.phases[self.phase - 1].label if self.activity and self.phase else ""
         return StepResult(np.array(frame, dtype=float), skills, self.phase, self.done, self.cancelled, label)
 
-    def _update_phase(self) -> None:
+    def _update_phase(self, may_let_go: Callable[[], bool] | None) -> None:
         n = len(self._phases)
         entered = False
         while self.phase < n and self._test(self.phase + 1):
+            if may_let_go is not None and self._releases_in(self.phase + 1) and not may_let_go():
+                break  # held before the release: the current phase goes on
             self.phase += 1
             entered = True
         if entered or self.phase == 0 or self.latched:
@@ -198,9 +205,11 @@ class ActivityRunner:
         elif self.phase == 0:
             self.cancelled = True
 
-    def step(self, commanded: Array, current: Array) -> StepResult:
+    def step(self, commanded: Array, current: Array,
+             may_let_go: Callable[[], bool] | None = None) -> StepResult:
         """One control step: ``commanded`` is the user's frame ``e ⊕ u·dt``, ``current`` the
-        hand's frame now; returns the frame to send on and the skills to start."""
+        hand's frame now; returns the frame to send on and the skills to start. ``may_let_go``
+        (None: always) is asked before a phase that releases the held object is entered."""
         commanded = np.asarray(commanded, dtype=float)
         current = np.asarray(current, dtype=float)
         if self.done or self.cancelled or not self._phases:
@@ -208,7 +217,7 @@ class ActivityRunner:
         st = self._state.get(self.phase)
         if st is not None and st.pending:
             return self._result(current)  # hold all motion until the skills are done
-        self._update_phase()
+        self._update_phase(may_let_go)
         if self.done or self.cancelled or self.phase == 0:
             return self._result(commanded)
         st = self._state.setdefault(self.phase, _PhaseState())

@@ -27,7 +27,13 @@ policy to blend into the user's, as a function of the confidence. Here:
   fixture on the line to the grasp, the rim kept over the cup — and once a skill has run or an
   autonomous segment begun, the constraints hold at full strength: half a fixture is no fixture,
   and a lift or a return upright must finish. End-effector constraints (bind, release) are
-  discrete and never blended.
+  discrete and never blended. **Letting go** of the held object waits for full confidence
+  (``full``) while another use of it could engage right there (the sponge at the table: wipe
+  it, or put it down; ``Controller._may_let_go``): a release cannot be taken at half
+  strength, a wrong one costs a new pick, and holding on a moment longer costs the user
+  nothing — the history decides once the sponge moves along the table or presses on into it
+  (the argument of Javdani et al.'s hindsight optimisation: act where the action is good under
+  every goal the belief still holds).
 * **Cancelling.** The user can always cancel by moving away: the activity's own phase shifts
   cancel it when the hand leaves the first phase's region (thesis 4.3), and, in the first phase,
   when the selection moves off it (another candidate reached ``engage``, or it fell below

@@ -138,7 +138,9 @@ class Controller:
                 t2 = clock()
                 target = commanded
                 if self.active is not None:
-                    result = self.active.runner.step(commanded, self.ee)
+                    active = self.active
+                    result = active.runner.step(
+                        commanded, self.ee, lambda: self._may_let_go(active.action, candidates))
                     target = self._blend(commanded, result)
         else:
             target = commanded
@@ -237,12 +239,33 @@ class Controller:
         object and it ends in a release): lowering a held wiper onto the table may be taken
         for wiping the window next to it by the command history, but a put-down that can
         engage — the object 8 cm above a support — is what the hand is doing."""
+        return self._uses(action, held) and self._runner_for(action).runner.releases()
+
+    def _may_let_go(self, action: GroundAction, candidates: list[Candidate]) -> bool:
+        """Whether the active put-down may let go of the held object now: at full confidence
+        (the arbiter's ``full``, where the blend reaches full strength), or when no other use of
+        the held object could engage here — a release is a discrete step, not to be taken at
+        half strength, and undoing it is a new pick.
+
+        Thesis 6.2.2's ambiguity ends at the table: the sponge comes down to it whether the user
+        means to wipe it or put the sponge down, and the history tells them apart only once the
+        sponge is on it (pressing on, or moving along it). Another activity of the held object
+        that could engage right here (wiping this table) is such a rival; one that could not
+        (wiping the window the hand is not at) is not, and does not hold the release.
+        """
+        if self.belief.probability(action) >= self.arbiter.params.full:
+            return True
+        held = self.sim.bound
+        key = key_of(action)
+        return not any(key_of(c.action) != key and self._uses(c.action, held) and self._can_engage(c.action)
+                       for c in candidates[:CANDIDATES_TRIED])
+
+    def _uses(self, action: GroundAction, held: str | None) -> bool:
+        """Whether ``action``'s activity has the held object as its subject."""
         if held is None:
             return False
         runner = self._runner_for(action).runner
-        activity = runner.activity
-        return (activity is not None and runner.bindings.get(activity.subject) == held
-                and runner.releases())
+        return runner.activity is not None and runner.bindings.get(runner.activity.subject) == held
 
     def _engageable(self, selected: GroundAction, belief: Belief,
                     candidates: list[Candidate]) -> GroundAction:

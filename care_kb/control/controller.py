@@ -25,13 +25,14 @@ from care_kb.activity.context import ActivityContext
 from care_kb.activity.executor import ActivityRunner, StepResult
 from care_kb.control.arbitration import Arbiter, ArbitrationParams, blend
 from care_kb.control.candidates import CandidateCache
+from care_kb.control.direct import direct_grip
 from care_kb.control.report import CandidateReport, IntentionReport, StepReport
 from care_kb.control.safety import SafetyFilter, SafetyLimits, clamp_joint_step, frame_twist
 from care_kb.control.worldview import SimWorldView
-from care_kb.geometry import apply_twist, symmetric_grasp
+from care_kb.geometry import apply_twist
 from care_kb.inference import Belief, Candidate, IntentionEngine, Motion, PosteriorParams
 from care_kb.inference.posterior import key_of
-from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb import KnowledgeBase
 from care_kb.robot import Kinematics
 from care_kb.sim.executor import Executor
 from care_kb.symbolic import GroundAction, apply_effects
@@ -58,8 +59,6 @@ REENGAGE_DISTANCE = 0.03
 CANDIDATES_TRIED = 4
 """How many of the nearest candidates (with the selected one's focus) may stand in for a
 selected one that cannot engage."""
-DIRECT_GRASP_REACH = 0.04
-"""Direct mode: the grip closes on an object whose grasp frame is this close to the hand (m)."""
 
 
 @dataclass
@@ -412,46 +411,11 @@ class Controller:
 
     # -------------------------------------------------------------- direct mode
     def _direct_grip(self, grip: bool, events: list[dict[str, Any]]) -> None:
-        """The baseline's grasp button: close on the object at hand, or let go."""
-        held = self.sim.bound
-        if grip and held is None:
-            name = self._object_at_hand()
-            if name is None:
-                return
-            self.sim.bind(name)
-            self._apply_matching(name, ("pick", "grasp"), events)
-        elif not grip and held is not None:
-            self.sim.read_back()
-            self.sim.release()
-            self._apply_matching(held, ("place", "open-drawer", "close-drawer", "open-door"), events)
-
-    def _object_at_hand(self) -> str | None:
-        """The graspable object with a grasp within :data:`DIRECT_GRASP_REACH` of the hand; for
-        an object symmetric about an axis (a bottle) its grasps turned about it toward the hand
-        (``symmetric_grasp``): a bottle turned on its axis looks the same, so a person takes it
-        from any side."""
-        best, best_d = None, DIRECT_GRASP_REACH
-        for name in self.sim.objects:
-            if not self.kb.is_a(name, CARE.Graspable):
-                continue
-            pose = self.sim.object_pose(name)
-            axis = self.kb.relative_vector(name, CARE.symmetryAxis)
-            for grasp in self.kb.grasps(name):
-                frame = (pose @ grasp.frame if axis is None
-                         else symmetric_grasp(pose, grasp.frame, self.ee, axis))
-                d = float(np.linalg.norm(frame[:3, 3] - self.ee[:3, 3]))
-                if d < best_d:
-                    best, best_d = name, d
-        return best
-
-    def _apply_matching(self, name: str, actions: tuple[str, ...], events: list[dict[str, Any]]) -> None:
-        """Apply the effects of the nearest feasible action of ``actions`` involving ``name``."""
-        for candidate in self.engine.candidates(ee=self.ee[:3, 3]):
-            if candidate.action.name in actions and name in candidate.action.args:
-                apply_effects(self.kb, candidate.action)
-                self.completed.append(str(candidate.action))
-                events.append({"kind": "activity_done", "t": self.t, "action": str(candidate.action)})
-                return
+        """The baseline's grasp button (:mod:`care_kb.control.direct`)."""
+        action = direct_grip(self.kb, self.sim, self.engine, self.ee, grip)
+        if action is not None:
+            self.completed.append(action)
+            events.append({"kind": "activity_done", "t": self.t, "action": action})
 
     # ------------------------------------------------------------------- report
     def _report(self, u: Array, commanded: Array, candidates: list[Candidate],

@@ -378,6 +378,35 @@ def test_a_sweep_counts_the_motion_along_the_stroke_so_far() -> None:
     assert post.model.stroke[1] == pytest.approx(0.001 * sum(keep ** i for i in range(10)), abs=1e-15)
 
 
+def test_beside_the_roi_a_sweep_is_no_wipe_only_an_approach() -> None:
+    # The sponge 5 cm beyond the table's edge, 2 cm above its top, stroking along the edge:
+    # over the table that is 8 mm of wiping; beside it, the distance to the table top does not
+    # change (0), and 8 mm toward the edge is the distance gained, √(5² + 2²) − √(4.2² + 2²) cm.
+    kb, engine, post, hand, grip = sponge()
+    wipe = named(engine, "(wipe sponge table robot_arm)")
+    roi = kb.pose("table") @ np.vstack([np.asarray(kb.roi("table")).T, np.ones(3)])
+    p1, p2, p3 = (roi[:3, i] for i in range(3))
+    u, v = (p2 - p1) / np.linalg.norm(p2 - p1), (p3 - p1) / np.linalg.norm(p3 - p1)
+    tool = np.linalg.inv(grip)  # the sponge's frame (its toolframe's origin) in the hand frame
+
+    def progress(at_tool: np.ndarray, step: np.ndarray) -> float:
+        at = hand.copy()
+        at[:3, 3] = at_tool - at[:3, :3] @ tool[:3, 3]
+        post.model.reset()
+        stroke(post, at, grip, 0.001 * v)
+        commanded = at.copy()
+        commanded[:3, 3] += step
+        return post.model.progress(wipe, Motion(at, commanded, "sponge", at @ grip))
+
+    middle = p1 + 0.5 * (p2 - p1) + 0.5 * (p3 - p1) + [0.0, 0.0, 0.02]
+    assert progress(middle, 0.008 * v) == pytest.approx(0.008, abs=1e-9)
+    beside = p1 - 0.05 * u + 0.4 * (p3 - p1) + [0.0, 0.0, 0.02]
+    assert progress(beside, 0.008 * v) == pytest.approx(0.0, abs=1e-9)
+    assert progress(beside, 0.008 * u) == pytest.approx(math.hypot(0.05, 0.02) - math.hypot(0.042, 0.02),
+                                                       abs=1e-9)
+    engine.close()
+
+
 def test_a_hand_trembling_at_the_table_is_not_taken_for_wiping() -> None:
     # Straight down onto the table, then held there with a tremor (zero-mean steps in every
     # direction, 0.5 mm each): a tremor strokes nowhere, so it is no evidence for wiping.

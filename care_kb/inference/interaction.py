@@ -37,7 +37,10 @@ hand's side; pressing into the surface, as a person wiping does, costs nothing);
 itself is complete there. Measured along the stroke, a tremor or a hand hovering over its spot
 (steps to and fro, every way) adds up to nothing, where counting each step's sideways length
 read it as wiping: a put-down held at the table drifted to "wipe" at 0.99 (issue 8). A stroke
-that turns is followed within about ``STROKE_LENGTH·ln 2`` (1.4 cm). This is
+that turns is followed within about ``STROKE_LENGTH·ln 2`` (1.4 cm). Only over the ROI:
+beside it (a wiper lowered onto the table below the window's glass) the progress is the
+approach to the ROI, so moving down past the glass's lower edge is moving away from wiping
+it, not a stroke down the pane. This is
 thesis 6.2.2's cue for telling wiping a table from putting something on it: "whether the user
 is moving towards the table or parallel to it". Between ``B`` and ``(1 + SWEEP_FADE)·B`` the
 progress is a blend, ``(1 − w)·approach + w·sweep`` with ``w`` falling linearly from 1 at ``B``
@@ -70,6 +73,9 @@ Array = npt.NDArray[np.float64]
 SWEEP_FADE = 1.0
 """Above a sweep band ``B`` the sweep's share of the progress falls linearly from 1 at ``B`` to
 0 at ``(1 + SWEEP_FADE)·B`` (the approach's share rises): no cliff at the band's edge."""
+BESIDE_TOLERANCE = 1e-3
+"""A mover whose projection on an ROI's plane is farther than this (m) outside the ROI is
+beside it: a sweep there is not a wipe of it."""
 STROKE_LENGTH = 0.02
 """The stroke a sweep is measured along: the commanded motion of the last few centimetres, an
 exponentially forgetting sum over this much path (m)."""
@@ -273,7 +279,7 @@ class InteractionModel:
             length = math.sqrt(dot(step, step))
             gain = min(length, max(-length, gain))
         band = spec.sweep_band
-        if band is None or d0 >= (1.0 + SWEEP_FADE) * band:
+        if band is None or d0 >= (1.0 + SWEEP_FADE) * band or self._beside(target, a):
             return gain
         sweep = self._sweep(target, a, d0, m0, m1, motion, self.stroke)
         if sweep is None:
@@ -282,6 +288,18 @@ class InteractionModel:
             return sweep
         w = ((1.0 + SWEEP_FADE) * band - d0) / (SWEEP_FADE * band)  # 1 at the band, 0 a fade above
         return (1.0 - w) * gain + w * sweep
+
+    @staticmethod
+    def _beside(target: Target, offset: Vec) -> bool:
+        """Whether the mover is beside the ROI (its projection on the plane outside it, by
+        more than :data:`BESIDE_TOLERANCE`): no sweep there — the glass is wiped, not the
+        frame or the table below it; moving there is an approach to the ROI, or away."""
+        if not isinstance(target, Roi):
+            return False
+        n = target.normal
+        k = dot(offset, n)
+        lateral = (offset[0] - k * n[0], offset[1] - k * n[1], offset[2] - k * n[2])
+        return dot(lateral, lateral) > BESIDE_TOLERANCE * BESIDE_TOLERANCE
 
     @staticmethod
     def _sweep(target: Target, a: Vec, d0: float, m0: Vec, m1: Vec, motion: Motion,

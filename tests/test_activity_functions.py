@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from rdflib import Graph, Literal
 from test_activity_support import (
     SIDE_GRASP,
@@ -38,6 +40,7 @@ from care_kb.errors import UserError
 from care_kb.geometry import (
     invert,
     make_pose,
+    rodrigues,
     rot_x,
     rot_y,
     rot_z,
@@ -330,6 +333,70 @@ def test_correct_roi_keeps_the_toolframe_on_the_pane_and_inside():
     away = cur.copy()
     away[0, 3] -= 0.02  # straight back toward the robot: contact broken, passes through
     assert np.allclose(wipe.correct_roi(ctx, args, away, cur), away)
+
+
+def _skewed_wipe_ctx(tool_point: np.ndarray, yaw: float) -> tuple[ActivityContext, tuple]:
+    """As :func:`_wipe_ctx`, with the wiper turned ``yaw`` about the vertical (picked up at an
+    angle to the window) and its toolframe at ``tool_point``."""
+    kb = wiping_kb()
+    tool_rel = kb.relative_pose("wiper", CARE.toolframe)
+    assert tool_rel is not None
+    F = make_pose(rot_z(yaw), np.zeros(3))
+    F[:3, 3] = tool_point - F[:3, :3] @ tool_rel[:3, 3]
+    view = holding(kb, "wiper", F, kb.grasps("wiper")[0].frame)
+    ctx = ActivityContext(view, kb)
+    return ctx, refs(ctx, {"t": "wiper", "s": "window"}, "t", "t.toolframe", "s", "s.roi")
+
+
+def test_align_to_surface_turns_the_edge_toward_flat_about_the_edge_a_step_at_a_time():
+    # The wiper picked up 30° off the window (its contact normal 30° from +x, the pane's
+    # inward normal), its edge on the pane (x = 0.71). One step turns it by ALIGN_STEP about
+    # the vertical, about the edge's centre: the edge stays where the user steers it (here:
+    # 1 cm along the pane). Within ALIGN_STEP of flat, the step lands on flat. 5 cm in front
+    # of the pane, and 3 mm, it does not turn yet (first onto the glass).
+    yaw = math.radians(30.0)
+    ctx, args = _skewed_wipe_ctx(np.array([0.66, 0.20, 1.00]), yaw)
+    cur = ctx.frame("ee")
+    assert np.array_equal(wipe.align_to_surface(ctx, args, cur, cur), cur)
+    ctx, args = _skewed_wipe_ctx(np.array([0.707, 0.20, 1.00]), yaw)
+    cur = ctx.frame("ee")
+    assert np.array_equal(wipe.align_to_surface(ctx, args, cur, cur), cur)
+    ctx, args = _skewed_wipe_ctx(np.array([0.71, 0.20, 1.00]), yaw)
+    tool = args[1]
+    cur = ctx.frame("ee")
+    cmd = cur.copy()
+    cmd[1, 3] += 0.01
+    out = wipe.align_to_surface(ctx, args, cmd, cur)
+    T_cmd, T_new = cmd @ invert(cur) @ tool.world(ctx), out @ invert(cur) @ tool.world(ctx)
+    step = wipe.ALIGN_STEP
+    assert np.allclose(T_new[:3, :3], rot_z(-step) @ T_cmd[:3, :3], atol=1e-12)
+    assert np.allclose(T_new[:3, 2], [math.cos(yaw - step), math.sin(yaw - step), 0.0], atol=1e-12)
+    assert np.allclose(T_new[:3, 3], T_cmd[:3, 3], atol=1e-12)  # the edge where it was steered
+    assert rotation_angle(out[:3, :3], cmd[:3, :3]) == pytest.approx(step)
+    ctx, args = _skewed_wipe_ctx(np.array([0.71, 0.20, 1.00]), 0.5 * step)
+    cur = ctx.frame("ee")
+    T_new = wipe.align_to_surface(ctx, args, cur, cur) @ invert(cur) @ args[1].world(ctx)
+    assert np.allclose(T_new[:3, 2], [1.0, 0.0, 0.0], atol=1e-12)  # the contact normal into the pane
+    # already flat: nothing to turn
+    ctx, args = _wipe_ctx(np.array([0.71, 0.20, 1.00]))
+    cur = ctx.frame("ee")
+    assert np.allclose(wipe.align_to_surface(ctx, args, cur, cur), cur, atol=1e-12)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3), st.floats(0.0, math.pi),
+       st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3))
+def test_flat_on_is_the_least_rotation_putting_the_normal_into_the_surface(axis, angle, into):
+    assume(np.linalg.norm(axis) > 1e-3 and np.linalg.norm(into) > 1e-3)
+    u = np.asarray(into) / np.linalg.norm(into)
+    T = make_pose(rodrigues(np.asarray(axis), angle), [0.3, -0.2, 0.9])
+    out = wipe.flat_on(T, u)
+    assert np.allclose(out[:3, 2], u, atol=1e-9)
+    assert np.allclose(out[:3, 3], T[:3, 3])
+    assert np.allclose(out[:3, :3].T @ out[:3, :3], np.eye(3), atol=1e-9)
+    # the least rotation: by the angle between the normal and where it must point, no more
+    turned = rotation_angle(out[:3, :3], T[:3, :3])
+    assert turned == pytest.approx(math.acos(float(np.clip(T[:3, 2] @ u, -1.0, 1.0))), abs=1e-6)
 
 
 # ------------------------------------------------------------------------ opening

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
+import math
+
 import numpy as np
 import pytest
 from rdflib import Graph, Literal
@@ -21,8 +24,8 @@ from test_activity_support import (
 )
 
 from care_kb.activity import Skill, kinematic_view
-from care_kb.activity.functions import pour
-from care_kb.geometry import invert, is_rigid, make_pose, rot_y, tilt_angle, translation
+from care_kb.activity.functions import pour, wipe
+from care_kb.geometry import invert, is_rigid, make_pose, rot_y, rot_z, tilt_angle, translation
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.kb.namespaces import PREFIXES
 
@@ -240,6 +243,39 @@ def test_two_wiping_strokes_stay_on_the_window():
     assert tool_arr[:, 1].max() == pytest.approx(0.46)  # the stroke reached the edge and slid along it
     results = drive(runner, view, along([-1.0, 0.0, 0.0]), 20)
     assert results[-1].done  # contact broken: wiped
+
+
+def test_a_wiper_picked_up_at_an_angle_lies_flat_on_the_glass_once_it_touches():
+    # Thesis 5.3: the wiper 40° off the window, its edge 5 cm in front of the pane (x = 0.71).
+    # On the way in it keeps its heading (a wiper lowered onto the table beside the window is
+    # not turned to the glass); in contact, once on the glass, it turns flat about the edge,
+    # ALIGN_STEP a step, while the user strokes along the pane, and stays flat.
+    kb = wiping_kb()
+    tool_rel = kb.relative_pose("wiper", CARE.toolframe)
+    assert tool_rel is not None
+    F = make_pose(rot_z(math.radians(40.0)), np.zeros(3))
+    F[:3, 3] = np.array([0.66, 0.20, 1.00]) - F[:3, :3] @ tool_rel[:3, 3]
+    view = holding(kb, "wiper", F, kb.grasps("wiper")[0].frame)
+    runner, _ = runner_for(kb, "wipe", ("wiper", "window", "robot_arm"), view)
+
+    def edge() -> np.ndarray:
+        return view.pose("wiper") @ tool_rel
+
+    def skew() -> float:
+        return math.degrees(math.acos(min(1.0, float(edge()[0, 2]))))  # from the pane's inward normal, +x
+
+    approach = drive(runner, view, along([1.0, 0.0, 0.0], 0.002), 40, until=lambda r: r.phase == 1)
+    assert [r.phase for r in approach[:-1]] == [0] * (len(approach) - 1) and approach[-1].phase == 1
+    assert skew() == pytest.approx(40.0)  # contact began 8 mm out: first onto the glass, then turn
+    skews = []
+    for _ in range(200):  # stroking along the pane, a step at a time
+        (r,) = drive(runner, view, along([0.02, 1.0, 0.0], 0.001), 1)
+        assert r.phase == 1 and not r.done
+        assert edge()[0, 3] == pytest.approx(0.71, abs=1e-9)  # on the pane, turned about the edge
+        skews.append(skew())
+    assert skews[0] == pytest.approx(40.0 - math.degrees(wipe.ALIGN_STEP))  # on the glass: turning
+    assert all(b < a or b < 1e-6 for a, b in itertools.pairwise(skews))
+    assert skews[-1] < 1e-6  # flat within 40° / ALIGN_STEP steps
 
 
 def test_a_held_release_waits_for_may_let_go_and_is_asked_only_at_the_release():

@@ -6,6 +6,8 @@ what the controller reports about itself.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -88,6 +90,12 @@ def test_wiping_two_strokes_on_the_glass() -> None:
         sweep = np.diff(along)
         assert along.max() - along.min() > 0.15
         assert (sweep > 1e-4).sum() > 20 and (sweep < -1e-4).sum() > 20, "not two strokes"
+        # thesis 5.3: the edge lies flat on the glass — the contact normal (the toolframe's z)
+        # into the pane, whatever heading the wiper was picked up with
+        into = normal if float((sim.object_pose("window")[:3, 3] - p1) @ normal) >= 0 else -normal
+        skew = [math.degrees(math.acos(min(1.0, float((wiper[i] @ tool_rel)[:3, 2] @ into))))
+                for i in wiping[touching:]]
+        assert max(skew) < 2.0, f"the edge {max(skew):.1f}° off the glass"
         assert sim.bound is None
     finally:
         session.close()

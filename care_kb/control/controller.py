@@ -275,7 +275,8 @@ class Controller:
         Thesis 6.2.2's ambiguity: a wiper lowered onto the table may mean "wipe the table" or
         "put it down", and the command history cannot tell them apart on the way down (both
         head for the table). Place engages 8 cm above the surface, wipe only in contact: the
-        activity that can act now is served, as the thesis's closest-feasible rule would. Only
+        activity that can act now is served, as the thesis's closest-feasible rule would, and
+        it lets go of nothing until the posterior is sure (:meth:`_may_let_go`). Only
         for the same focus: another object's activity that can engage is not what the user is
         heading for (the bottle within reach while they head for the cup behind it) — serving
         it would bring back the closest-object rule's mistake the posterior is there to avoid —

@@ -202,6 +202,7 @@ class WipeJudge(Judge):
         self.held = False
         self.strokes: list[float] = []
         self.contact_time_steps = 0
+        self.skews: list[float] = []  # the edge's angle to the glass at each step in contact
         self._anchor: float | None = None
         self._extreme: float | None = None
 
@@ -235,6 +236,8 @@ class WipeJudge(Judge):
             return
         self._gap = 0
         self.contact_time_steps += 1
+        normal = (sim.object_pose("wiper") @ self.tool)[:3, 2]  # the edge's contact normal
+        self.skews.append(math.acos(min(1.0, abs(float(normal @ self.n)))))
         if self._anchor is None or self._extreme is None:
             self._anchor = self._extreme = a
             return
@@ -257,8 +260,12 @@ class WipeJudge(Judge):
         return _upright(T) and self.rests(T)
 
     def details(self) -> dict[str, Any]:
+        # thesis 5.3: how flat the edge lay on the glass (0°: flat), over the steps in contact
+        skew = [round(math.degrees(v), 2) for v in (float(np.median(self.skews)), self.skews[-1])] \
+            if self.skews else [None, None]
         return {"held": self.held, "strokes": self._strokes_now(), "stroke_lengths": list(self.strokes),
-                "contact_steps": self.contact_time_steps, "contact_breaks": self.breaks}
+                "contact_steps": self.contact_time_steps, "contact_breaks": self.breaks,
+                "edge_skew_median_deg": skew[0], "edge_skew_last_deg": skew[1]}
 
 
 class DrawerJudge(Judge):

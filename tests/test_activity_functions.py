@@ -375,8 +375,18 @@ def test_align_to_surface_turns_the_edge_toward_flat_about_the_edge_a_step_at_a_
     assert rotation_angle(out[:3, :3], cmd[:3, :3]) == pytest.approx(step)
     ctx, args = _skewed_wipe_ctx(np.array([0.71, 0.20, 1.00]), 0.5 * step)
     cur = ctx.frame("ee")
-    T_new = wipe.align_to_surface(ctx, args, cur, cur) @ invert(cur) @ args[1].world(ctx)
+    cmd = cur.copy()
+    cmd[1, 3] += 0.01
+    T_new = wipe.align_to_surface(ctx, args, cmd, cur) @ invert(cur) @ args[1].world(ctx)
     assert np.allclose(T_new[:3, 2], [1.0, 0.0, 0.0], atol=1e-12)  # the contact normal into the pane
+    # the user's motion drives the turn: none holding still, ALIGN_PER_METRE of a small motion
+    ctx, args = _skewed_wipe_ctx(np.array([0.71, 0.20, 1.00]), yaw)
+    cur = ctx.frame("ee")
+    assert np.array_equal(wipe.align_to_surface(ctx, args, cur, cur), cur)
+    cmd = cur.copy()
+    cmd[1, 3] += 0.0002
+    out = wipe.align_to_surface(ctx, args, cmd, cur)
+    assert rotation_angle(out[:3, :3], cmd[:3, :3]) == pytest.approx(wipe.ALIGN_PER_METRE * 0.0002)
     # already flat: nothing to turn
     ctx, args = _wipe_ctx(np.array([0.71, 0.20, 1.00]))
     cur = ctx.frame("ee")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from test_activity_support import (
     SIDE_GRASP,
@@ -158,6 +158,8 @@ def _wipe_setup(a: float, b: float):
 
 @settings(max_examples=40, deadline=None)
 @given(st.floats(0.0, 1.0), st.floats(0.0, 1.0), commands)
+# a turn about the vertical, then zero commands: the alignment must not turn it back on its own
+@example(0.0, 0.0, [(0.0, 0.0, 0.0, 0.0, 0.0, 0.0625)])
 def test_wiping_toolframe_stays_on_the_plane_and_inside_the_roi(a, b, cs):
     view, roi, tool_rel = _wipe_setup(a, b)
     runner, _ = runner_for(WIPING, "wipe", ("wiper", "window", "robot_arm"), view)

@@ -42,6 +42,10 @@ edge leaves the glass it has just touched. At this rate the turn and its swing (
 within the limits beside the user's own motion."""
 
 
+ALIGN_PER_METRE = 10.0
+"""The turn is driven by the user's motion: at most this many radians per metre the edge is
+commanded to move (0.6° a millimetre). A user who holds still holds the tool still — no
+constraint moves the hand under a zero command but the autonomous segments (thesis 4.3)."""
 ALIGN_CONTACT = 0.002
 """The tool turns only with its toolframe this close to the surface's plane (m): contact
 begins 1 cm out, and correct_roi first brings the edge onto the glass. Turning while the
@@ -71,8 +75,9 @@ def align_to_surface(ctx: ActivityContext, args: Sequence[Any], commanded: Array
     contact normal (the toolframe's z axis) points into the surface — the wiper's edge meets
     the glass flat at whatever angle it was picked up — by the least rotation about the
     toolframe's origin, so that the point the user steers stays where they steer it, by at
-    most :data:`ALIGN_STEP` a step, once the toolframe is on the plane (:data:`ALIGN_CONTACT`).
-    The user's translation passes through."""
+    most :data:`ALIGN_STEP` a step and :data:`ALIGN_PER_METRE` of the edge's commanded motion
+    (none while the user holds still), once the toolframe is on the plane
+    (:data:`ALIGN_CONTACT`). The user's translation passes through."""
     _tool_obj, tool, _surface, roi = args
     assert isinstance(tool, FrameArg) and isinstance(roi, RoiArg)
     T_now = tool.world(ctx)
@@ -80,8 +85,13 @@ def align_to_surface(ctx: ActivityContext, args: Sequence[Any], commanded: Array
     if abs(signed_distance_to_plane(T_now[:3, 3], surface.p1, surface.normal)) > ALIGN_CONTACT:
         return np.array(commanded, dtype=float)  # first onto the surface (correct_roi), then turn
     X = invert(current) @ T_now  # the toolframe in the hand frame (held: constant)
+    T_cmd = commanded @ X
+    moved = float(np.linalg.norm(T_cmd[:3, 3] - T_now[:3, 3]))
+    if moved < 1e-9:  # the user holds still (rounding aside): so does the tool
+        return np.array(commanded, dtype=float)
+    turn = min(ALIGN_STEP, ALIGN_PER_METRE * moved)  # the user's motion drives the turn
     into = _into_surface(surface.normal, surface.p1, current[:3, 3])
-    return np.asarray(flat_on(commanded @ X, into, ALIGN_STEP) @ invert(X), dtype=float)
+    return np.asarray(flat_on(T_cmd, into, turn) @ invert(X), dtype=float)
 
 
 @REGISTRY.geometric("correct_roi")

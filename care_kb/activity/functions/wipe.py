@@ -1,5 +1,5 @@
-"""Wipe (thesis 4.5.3, Figs. 27 and 28): the tool turned flat onto the surface on the way in
-(thesis 5.3), then its toolframe kept on the surface and inside its ROI."""
+"""Wipe (thesis 4.5.3, Figs. 27 and 28): in contact, the toolframe kept on the surface and
+inside its ROI, and the tool turned flat onto the surface (thesis 5.3)."""
 
 from __future__ import annotations
 
@@ -40,8 +40,6 @@ A turn about the tool's edge swings the hand (16 cm from a wiper's edge): asked 
 the safety filter limits the turn and the swing apart, the hand turns about itself, and the
 edge leaves the glass it has just touched. At this rate the turn and its swing (8 cm/s) stay
 within the limits beside the user's own motion."""
-
-
 ALIGN_PER_METRE = 10.0
 """The turn is driven by the user's motion: at most this many radians per metre the edge is
 commanded to move (0.6° a millimetre). A user who holds still holds the tool still — no
@@ -71,9 +69,9 @@ def flat_on(tool_pose: Array, into: Array, max_angle: float = math.inf) -> Array
 @REGISTRY.geometric("align_to_surface")
 def align_to_surface(ctx: ActivityContext, args: Sequence[Any], commanded: Array, current: Array) -> Array:
     """Thesis 5.3: "re-oriented … to align with the glass of the window each time the user
-    approached the window to wipe it". On the way in, the held tool is turned so that its
-    contact normal (the toolframe's z axis) points into the surface — the wiper's edge meets
-    the glass flat at whatever angle it was picked up — by the least rotation about the
+    approached the window to wipe it". In contact, the held tool is turned so that its
+    contact normal (the toolframe's z axis) points into the surface — the wiper's edge lies
+    on the glass flat at whatever angle it was picked up — by the least rotation about the
     toolframe's origin, so that the point the user steers stays where they steer it, by at
     most :data:`ALIGN_STEP` a step and :data:`ALIGN_PER_METRE` of the edge's commanded motion
     (none while the user holds still), once the toolframe is on the plane

@@ -201,7 +201,6 @@ class WipeJudge(Judge):
         self.rests = _RestsOn(kb, "table")
         self.held = False
         self.strokes: list[float] = []
-        self.contact_time_steps = 0
         self.skews: list[float] = []  # the edge's angle to the glass at each step in contact
         self._anchor: float | None = None
         self._extreme: float | None = None
@@ -222,8 +221,8 @@ class WipeJudge(Judge):
             self._end_sweep()
             return
         self.held = True
-        edge = (sim.object_pose("wiper") @ self.tool)[:3, 3]
-        q = edge - self.p1
+        edge_frame = sim.object_pose("wiper") @ self.tool
+        q = edge_frame[:3, 3] - self.p1
         a, b, d = float(q @ self.u), float(q @ self.v), float(q @ self.n)
         touching = abs(d) <= CONTACT and -0.01 <= a <= self.width + 0.01 and -0.01 <= b <= self.height + 0.01
         if not touching:
@@ -235,9 +234,8 @@ class WipeJudge(Judge):
                     self._end_sweep()
             return
         self._gap = 0
-        self.contact_time_steps += 1
-        normal = (sim.object_pose("wiper") @ self.tool)[:3, 2]  # the edge's contact normal
-        self.skews.append(math.acos(min(1.0, abs(float(normal @ self.n)))))
+        # the edge's contact normal (its z) against the glass's: 0 flat
+        self.skews.append(math.acos(min(1.0, abs(float(edge_frame[:3, 2] @ self.n)))))
         if self._anchor is None or self._extreme is None:
             self._anchor = self._extreme = a
             return
@@ -264,7 +262,7 @@ class WipeJudge(Judge):
         skew = [round(math.degrees(v), 2) for v in (float(np.median(self.skews)), self.skews[-1])] \
             if self.skews else [None, None]
         return {"held": self.held, "strokes": self._strokes_now(), "stroke_lengths": list(self.strokes),
-                "contact_steps": self.contact_time_steps, "contact_breaks": self.breaks,
+                "contact_steps": len(self.skews), "contact_breaks": self.breaks,
                 "edge_skew_median_deg": skew[0], "edge_skew_last_deg": skew[1]}
 
 

@@ -62,7 +62,19 @@ import numpy as np
 import numpy.typing as npt
 
 from care_kb.inference.interaction_points import Interaction, Point, attribute_property
-from care_kb.inference.motion import Circles, Motion, Roi, Target, Vec, apply_pose, dot, rows, sub, vec
+from care_kb.inference.motion import (
+    Circles,
+    Motion,
+    Roi,
+    Target,
+    Vec,
+    apply_pose,
+    dot,
+    in_plane,
+    rows,
+    sub,
+    vec,
+)
 from care_kb.inference.points import DistancePoints
 from care_kb.inference.ranking import Candidate
 from care_kb.kb import CARE, KnowledgeBase
@@ -240,9 +252,8 @@ class InteractionModel:
         a = sub(q, self._nearest(target, q))
         if isinstance(target, Roi):
             n = target.normal
-            depth = dot(a, n)
-            if depth * dot(sub(motion.hand_now, target.p1), n) < 0.0:
-                a = (a[0] - depth * n[0], a[1] - depth * n[1], a[2] - depth * n[2])
+            if dot(a, n) * dot(sub(motion.hand_now, target.p1), n) < 0.0:
+                a = in_plane(a, n)
         return a
 
     @staticmethod
@@ -296,9 +307,7 @@ class InteractionModel:
         frame or the table below it; moving there is an approach to the ROI, or away."""
         if not isinstance(target, Roi):
             return False
-        n = target.normal
-        k = dot(offset, n)
-        lateral = (offset[0] - k * n[0], offset[1] - k * n[1], offset[2] - k * n[2])
+        lateral = in_plane(offset, target.normal)
         return dot(lateral, lateral) > BESIDE_TOLERANCE * BESIDE_TOLERANCE
 
     @staticmethod
@@ -319,13 +328,10 @@ class InteractionModel:
         else:
             return None
         delta = sub(m1, m0)
-        k = dot(delta, n)
-        along = (delta[0] - k * n[0], delta[1] - k * n[1], delta[2] - k * n[2])
-        h = dot(stroke, n)
-        trend = (stroke[0] - h * n[0], stroke[1] - h * n[1], stroke[2] - h * n[2])
+        trend = in_plane(stroke, n)
         size = math.sqrt(dot(trend, trend))
-        along_stroke = dot(along, trend) / size if size > 1e-12 else 0.0
-        return along_stroke - max(0.0, k)
+        along_stroke = dot(in_plane(delta, n), trend) / size if size > 1e-12 else 0.0
+        return along_stroke - max(0.0, dot(delta, n))
 
     def progresses(self, candidates: Sequence[Candidate], motion: Motion) -> list[float]:
         """Every candidate's progress this step; then the step joins the stroke."""

@@ -45,6 +45,12 @@ def dot(a: Sequence[float], b: Sequence[float]) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
+def in_plane(v: Sequence[float], n: Sequence[float]) -> Vec:
+    """``v`` less its component along the unit normal ``n``: its part in the plane."""
+    k = dot(v, n)
+    return (v[0] - k * n[0], v[1] - k * n[1], v[2] - k * n[2])
+
+
 class Motion:
     """The commanded hand motion of one step: the hand's frame now, the commanded frame, and
     the held object's name and frame now (None: the hand is empty). Plain floats inside: the

@@ -70,7 +70,7 @@ def test_scenes_lists_every_builtin_scene_with_description_and_instances(capsys)
     assert set(scenes) == set(loading.scene_names())
     pouring = scenes["pouring"]
     assert pouring["description"].startswith("Pouring")
-    assert {o["name"] for o in pouring["objects"]} == {"bottle", "bowl", "desk", "robot_arm"}
+    assert {o["name"] for o in pouring["objects"]} == {"bottle", "bowl", "desk", "floor", "robot_arm"}
     assert "water" in {c["name"] for c in pouring["contents"]}
     code, out, _ = run(capsys, "scenes")
     assert "two_cups" in out and "cup_empty (Cup)" in out
@@ -99,7 +99,7 @@ def test_objects_list_shows_class_pose_and_facts(world: Path, capsys) -> None:
     assert code == 0
     objects = {o["name"]: o for o in json.loads(out)["objects"]}
     assert objects["cup_full"]["class"] == "care:Cup"
-    assert objects["cup_full"]["facts"] == {"empty": False, "filled": "juice", "on": "desk"}
+    assert objects["cup_full"]["facts"] == {"empty": False, "filled": "juice", "on": "desk", "volume": 0.0003}
     T = KnowledgeBase.from_file(world).pose("bottle")
     assert objects["bottle"]["pose"] == pytest.approx({"x": T[0, 3], "y": T[1, 3], "z": T[2, 3], "yaw": 0.0})
     code, out, _ = run(capsys, "objects", "list", "--world", str(world))

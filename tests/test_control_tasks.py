@@ -14,7 +14,7 @@ import pytest
 from care_kb.control.report import StepReport
 from care_kb.control.run import run
 from care_kb.control.session import Session
-from care_kb.control.tasks import task
+from care_kb.control.tasks import GLASS, task
 from care_kb.devices.scripted import ScriptedOperator
 from care_kb.kb import CARE
 
@@ -43,7 +43,13 @@ def test_pouring_pick_pour_place() -> None:
         kb, sim = session.world, session.sim
         assert success
         assert (kb.iri("bowl"), CARE.filled, kb.iri("water")) in kb.graph
-        assert kb.value("bottle", CARE.empty) is True
+        # the liquid: a glass's worth in the bowl, the rest still in the bottle (the KB follows
+        # the simulated volumes: nothing is lost, and the bottle is not "emptied" by the effect)
+        liquids = sim.liquids
+        assert liquids.volume("bowl") >= 0.8 * GLASS
+        assert float(kb.value("bowl", CARE.volume)) == pytest.approx(liquids.volume("bowl"), abs=1e-8)
+        assert liquids.volume("bottle") + liquids.volume("bowl") + liquids.spilled == pytest.approx(3.5e-4)
+        assert kb.value("bottle", CARE.filled) == kb.iri("water") and kb.value("bottle", CARE.empty) is False
         assert (kb.iri("bottle"), CARE.on, kb.iri("desk")) in kb.graph
         assert kb.value("robot_arm", CARE.free) is True
         # geometry: the bottle stands upright on the desk again, and it was tilted over the bowl

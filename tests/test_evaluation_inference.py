@@ -38,7 +38,12 @@ def test_one_trial_on_the_pipeline(intention: str) -> None:
     assert trial.steps > 50 and trial.ended in ("engaged", "operator")
     assert trial.posterior_accuracy >= 0.8
     # the closest-object rule cannot tell them apart: it names place all along (ties by name)
-    assert trial.closest_accuracy == (1.0 if intention == "place sponge" else 0.0)
+    # — until the hand lets go of the sponge: the world then shows it on the table, where
+    # picking it is what is closest (the last step of the put-down)
+    if intention == "place sponge":
+        assert 1.0 - 1.0 / (0.75 * trial.steps) <= trial.closest_accuracy <= 1.0
+    else:
+        assert trial.closest_accuracy == 0.0
     again = run_inference_trial(InferenceSpec("sponge_table", intention, 0.1, 0, 7))
     assert again.posterior_accuracy == trial.posterior_accuracy and again.steps == trial.steps
     row = summarize([trial])[0]

@@ -47,6 +47,23 @@ class WorldView(Protocol):
         ...
 
 
+@dataclass(frozen=True)
+class LiquidReading:
+    """What the world shows of the liquid in one container (a simulator's view has it; a
+    KB-backed view has none): pour constraints read it."""
+
+    volume: float
+    """m³ inside now"""
+    critical_angle: float
+    """the tilt (rad) at which the liquid reaches the lip"""
+    poured: float
+    """m³ poured since the container was last upright"""
+    flow: float
+    """m³/s pouring out now"""
+    throw: Array | None = None
+    """where the stream lands relative to the lip (world, m), while it flows"""
+
+
 class KBWorldView:
     """A :class:`WorldView` from the knowledge base's poses, robot frames given by the caller.
 
@@ -136,6 +153,12 @@ class ActivityContext:
 
     def held(self) -> str | None:
         return self.world.held()
+
+    def liquid(self, name: str) -> LiquidReading | None:
+        """The liquid in ``name``, when the view has a liquid model (an optional capability
+        of a :class:`WorldView`: ``liquid(name)``) and ``name`` is a container in it."""
+        read = getattr(self.world, "liquid", None)
+        return None if read is None else read(name)
 
     # ------------------------------------------------------------ class data (cached)
     def class_data(self, name: str, key: str, read: Any) -> Any:

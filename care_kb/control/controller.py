@@ -152,7 +152,7 @@ class Controller:
             self._run_skills(result, events)
         if self.mode == "direct" and grip is not None:
             self._direct_grip(grip, events)
-        self.sim.step(1)
+        self.sim.advance(dt)
         t5, c5 = clock(), cpu()
         if result is not None:
             self._finish(result, events)
@@ -395,9 +395,12 @@ class Controller:
         assert self.active is not None
         action = self.active.action
         if result.done:
-            self.sim.read_back()
+            # the effects the world shows (on, filled, empty) come from the read-back, in the
+            # same transaction: a pour that poured nothing leaves the bowl empty
+            with self.kb.transaction():
+                apply_effects(self.kb, action, skip_observed=True)
+                self.sim.read_back()
             self._last_read_back = self.t
-            apply_effects(self.kb, action)
             self.completed.append(str(action))
             events.append({"kind": "activity_done", "t": self.t, "action": str(action)})
             self.active = None

@@ -39,13 +39,15 @@ def object_at_hand(kb: KnowledgeBase, sim: Executor, ee: Array) -> str | None:
     return best
 
 
-def apply_matching(kb: KnowledgeBase, engine: IntentionEngine, ee: Array, name: str,
+def apply_matching(kb: KnowledgeBase, sim: Executor, engine: IntentionEngine, ee: Array, name: str,
                    actions: tuple[str, ...]) -> str | None:
     """Apply the effects of the nearest feasible action of ``actions`` involving ``name``;
     the action applied (None: none matched)."""
     for candidate in engine.candidates(ee=ee[:3, 3]):
         if candidate.action.name in actions and name in candidate.action.args:
-            apply_effects(kb, candidate.action)
+            with kb.transaction():  # what the world shows (on, filled) from the read-back
+                apply_effects(kb, candidate.action, skip_observed=True)
+                sim.read_back()
             return str(candidate.action)
     return None
 
@@ -60,9 +62,9 @@ def direct_grip(kb: KnowledgeBase, sim: Executor, engine: IntentionEngine, ee: A
         if name is None:
             return None
         sim.bind(name)
-        return apply_matching(kb, engine, ee, name, GRIP_ACTIONS)
+        return apply_matching(kb, sim, engine, ee, name, GRIP_ACTIONS)
     if not grip and held is not None:
         sim.read_back()
         sim.release()
-        return apply_matching(kb, engine, ee, held, LET_GO_ACTIONS)
+        return apply_matching(kb, sim, engine, ee, held, LET_GO_ACTIONS)
     return None

@@ -24,6 +24,7 @@ from care_kb.kb.loading import scene_names
 from care_kb.kb.namespaces import local_name
 from care_kb.robot import Kinematics, ik_reachability, load_robot
 from care_kb.sim.executor import Executor
+from care_kb.sim.world_facts import filled_with
 
 MODES = ("shared", "direct")
 START_OFFSET = (0.62, 0.0, 0.40)
@@ -144,18 +145,26 @@ class Session:
 
 
 def observe(session: Session) -> Any:
-    """What a person watching the scene sees: object poses, what the hand holds, full
-    containers and open drawers — never the controller's activity or phase."""
+    """What a person watching the scene sees: object poses, what the hand holds, how much is
+    in each container (``volume``, m³, the level they see; ``filled`` when it is not empty),
+    the streams pouring out of them (``pouring``, m³/s; ``stream``, where each lands) and
+    open drawers — never the
+    controller's activity or phase, nor a fact only the controller writes."""
     from care_kb.devices.base import Observation
 
     kb = session.world
     sim = session.sim
-    filled = {c: kb.value(c, CARE.filled) is not None for c in kb.instances(CARE.Container)}
+    liquids = sim.liquids
+    volume = {c: liquids.volume(c) for c in liquids.models}
+    pouring = {c: liquids.flowing(c) for c in liquids.models}
+    stream = {s.source: s.landing.copy() for s in liquids.streams}
+    filled = {c: filled_with(kb, liquids, c) is not None for c in liquids.models}
     opened = {d: kb.value(d, CARE.open) is True for d in kb.instances(CARE.Articulated)}
     ee = session.controller.ee
     return Observation(
         ee_position=ee[:3, 3].copy(),
         objects={name: sim.object_pose(name) for name in sim.objects},
         ee_pose=ee.copy(),
-        facts={"holding": sim.bound, "filled": filled, "open": opened},
+        facts={"holding": sim.bound, "filled": filled, "volume": volume, "pouring": pouring, "stream": stream,
+               "open": opened},
     )

@@ -8,6 +8,7 @@ it aims at the object; the shared-autonomy constraints make the motion precise.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -17,6 +18,7 @@ import numpy as np
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import SubGoal
 from care_kb.errors import UserError
+from care_kb.geometry import rodrigues, rotation_vector
 from care_kb.kb import CARE, KnowledgeBase
 
 Array = np.ndarray
@@ -47,8 +49,22 @@ def _seen(o: Observation, fact: str, name: str) -> bool:
     return bool(table.get(name)) if isinstance(table, dict) else False
 
 
-def _filled(name: str) -> Callable[[Observation], bool]:
-    return lambda o: _seen(o, "filled", name)
+def seen_volume(o: Observation, name: str) -> float:
+    """How much (m³) the person sees in container ``name`` (its level)."""
+    table = o.facts.get("volume", {})
+    return float(table.get(name, 0.0)) if isinstance(table, dict) else 0.0
+
+
+def seen_flow(o: Observation, name: str) -> float:
+    """How strongly (m³/s) the person sees ``name`` pour (the stream out of it)."""
+    table = o.facts.get("pouring", {})
+    return float(table.get(name, 0.0)) if isinstance(table, dict) else 0.0
+
+
+def poured_enough(goal: str, wanted: float) -> Callable[[Observation], bool]:
+    """Whether the person sees ``goal`` hold :data:`POUR_STOP` of the ``wanted`` volume: they
+    start tilting back then, knowing a little more runs out while they do."""
+    return lambda o: seen_volume(o, goal) >= POUR_STOP * wanted
 
 
 def not_holding(o: Observation) -> bool:
@@ -138,6 +154,84 @@ def _pick_place_done(kb: KnowledgeBase, sim: Any) -> bool:
 
 
 # ------------------------------------------------------------------------------ pouring
+GLASS = 2.0e-4
+"""The amount (m³) the pour task asks for: a glass of water (200 mL) into the bowl."""
+POUR_STOP = 0.9
+"""The fraction of the wanted amount at which a person pouring starts to tilt back."""
+STEADY_FLOW = 4.0e-5
+"""A stream a person is content with (m³/s, 40 mL/s): while none runs they tilt on; once a
+thin one runs, slowly; as strong or stronger, they hold the bottle where it is and watch."""
+SLOW_FROM = math.radians(65.0)
+"""Past this tilt a person pouring tilts on slowly: the stream will come soon."""
+GUSH = 2.5
+SLOW_STEP = 0.01
+SLOW_TURN = 0.05
+"""How far ahead (m; rad for a turn) a person tilting on slowly aims: the scripted person's
+speed follows the distance to the aim (``OperatorParams.gain``)."""
+Aim = Callable[[Observation, Array], Array]
+
+
+def seen_stream(o: Observation, source: str) -> Array | None:
+    """Where the person sees the stream out of ``source`` land (None: it does not pour)."""
+    table = o.facts.get("stream", {})
+    point = table.get(source) if isinstance(table, dict) else None
+    return None if point is None else np.asarray(point, dtype=float)
+
+
+def steady_pour(source: str, tilt_on: Goal, back: Goal, aim: Aim | None = None) -> Goal:
+    """A person pouring out of ``source``, as they see the bottle and its stream: toward
+    ``tilt_on`` (its first answer kept: where they set out to) while nothing pours — slowly
+    once the bottle is tilted past :data:`SLOW_FROM` —, slowly while a thin stream runs,
+    holding still while it is steady (:data:`STEADY_FLOW`), and a little back toward ``back``
+    when it gushes (over :data:`GUSH` times steady); ``aim`` then moves the target so that the
+    stream lands where they want it (direct control: nothing else does)."""
+    latched: list[Array] = []
+
+    def target(o: Observation) -> Array:
+        if not latched:
+            latched.append(np.asarray(tilt_on(o), dtype=float))
+        push = latched[0]
+        pose = push.shape == (4, 4) and o.ee_pose is not None
+        here = np.asarray(o.ee_pose if pose else o.ee_position, dtype=float)
+        if not pose and push.shape == (4, 4):
+            push = push[:3, 3]
+        flow = seen_flow(o, source)
+        tilted = float(np.asarray(o.objects[source])[2, 2]) < math.cos(SLOW_FROM)
+        if flow > GUSH * STEADY_FLOW:
+            goal = toward(here, _shaped(back(o), pose), SLOW_STEP, SLOW_TURN)
+        elif flow >= STEADY_FLOW:
+            goal = here.copy()
+        elif flow > 0.0 or tilted:
+            goal = toward(here, push, SLOW_STEP, SLOW_TURN)
+        else:
+            goal = push
+        return aim(o, goal) if aim is not None else goal
+
+    return target
+
+
+def _shaped(target: Array, pose: bool) -> Array:
+    target = np.asarray(target, dtype=float)
+    return target if pose or target.shape == (3,) else target[:3, 3]
+
+
+def toward(here: Array, there: Array, step: float, turn: float) -> Array:
+    """A point (or pose) at most ``step`` (m) and ``turn`` (rad) from ``here`` toward ``there``."""
+    if here.shape != (4, 4):
+        d = there - here
+        n = float(np.linalg.norm(d))
+        return there.copy() if n <= step else here + d * (step / n)
+    out = np.array(here, dtype=float)
+    out[:3, 3] = toward(here[:3, 3], there[:3, 3], step, turn)
+    w = rotation_vector(there[:3, :3] @ here[:3, :3].T)
+    angle = float(np.linalg.norm(w))
+    if angle > turn:
+        out[:3, :3] = rodrigues(w, turn) @ here[:3, :3]
+    else:
+        out[:3, :3] = there[:3, :3]
+    return out
+
+
 def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
     home = kb.pose("bottle")[:3, 3].copy()
     return [
@@ -148,15 +242,38 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
         # Well clear of the desk (the autonomous lift stops at the place clearance).
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.12], latch=True, tolerance=0.02,
                 dwell=0.1, label="lift"),
-        # The bottle's mouth toward the bowl and on past it: the pour's angle comes from the
-        # command's progress toward the bowl (pour.py), so a person keeps pushing that way.
-        SubGoal(pour_toward(kb, "bottle", "bowl"), latch=True, tolerance=0.001,
-                done=_filled("bowl"), timeout=40.0, label="pour into bowl"),
+        # The bottle's mouth toward the bowl and on past it: with shared autonomy pushing
+        # toward the bowl tilts the bottle (pour.py); the person tilts on until it pours
+        # steadily, holds while it does, and stops when they see the glass's worth inside.
+        SubGoal(steady_pour("bottle", pour_toward(kb, "bottle", "bowl"), pulled_back_from("bowl")),
+                tolerance=0.001,
+                done=poured_enough("bowl", GLASS), timeout=40.0, label="pour into bowl"),
+        # Enough: the person pulls the bottle back from the bowl (which tilts it back) until
+        # they see it stand upright in the hand again.
+        SubGoal(pulled_back_from("bowl"), latch=True, tolerance=0.001, done=seen_upright("bottle"),
+                timeout=10.0, label="tilt back"),
         SubGoal(carried_to("bottle", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
                 label="carry back"),
         SubGoal(carried_to("bottle", home - [0.0, 0.0, 0.02]), done=not_holding, label="put down"),
         SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]
+
+
+def pulled_back_from(goal: str, distance: float = 0.20) -> Goal:
+    """A hand position ``distance`` back from ``goal``, level: away from it, horizontally."""
+    def target(o: Observation) -> Array:
+        here = np.asarray(o.ee_position, dtype=float)
+        away = here - o.position_of(goal)
+        away[2] = 0.0
+        n = float(np.linalg.norm(away))
+        return here + (distance * away / n if n > 1e-6 else np.zeros(3))
+
+    return target
+
+
+def seen_upright(name: str, within: float = math.radians(10.0)) -> Callable[[Observation], bool]:
+    """Whether the person sees ``name`` stand upright (its axis within ``within`` of up)."""
+    return lambda o: float(np.asarray(o.objects[name])[2, 2]) >= math.cos(within)
 
 
 def pour_toward(kb: KnowledgeBase, source: str, goal: str, past: float = 0.20) -> Goal:
@@ -182,6 +299,8 @@ def pour_toward(kb: KnowledgeBase, source: str, goal: str, past: float = 0.20) -
 
 
 def _pour_done(kb: KnowledgeBase, sim: Any) -> bool:
+    """The bowl filled with water and the bottle back on the desk, upright, let go (KB facts,
+    which follow the simulated world)."""
     filled = (kb.iri("bowl"), CARE.filled, kb.iri("water")) in kb.graph
     placed = (kb.iri("bottle"), CARE.on, kb.iri("desk")) in kb.graph
     upright = sim.object_pose("bottle")[2, 2] > 0.99

@@ -24,6 +24,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from care_kb.activity.context import LiquidReading
 from care_kb.sim.executor import Executor
 
 Array = np.ndarray
@@ -81,3 +82,14 @@ class SimWorldView:
 
     def held(self) -> str | None:
         return self.sim.bound
+
+    def liquid(self, name: str) -> LiquidReading | None:
+        """The simulator's liquid in ``name`` (None: not a container of the liquid model)."""
+        liquids = self.sim.liquids
+        if name not in liquids.models:
+            return None
+        stream = next((s for s in liquids.streams if s.source == name), None)
+        return LiquidReading(
+            volume=liquids.volume(name), critical_angle=liquids.critical_angle(name),
+            poured=liquids.poured_since_upright(name), flow=liquids.flowing(name),
+            throw=None if stream is None else stream.landing - stream.lip)

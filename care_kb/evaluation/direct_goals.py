@@ -25,7 +25,14 @@ from typing import Any
 
 import numpy as np
 
-from care_kb.control.tasks import pick_place_spot, wipe_stroke
+from care_kb.control.tasks import (
+    GLASS,
+    pick_place_spot,
+    poured_enough,
+    seen_stream,
+    steady_pour,
+    wipe_stroke,
+)
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import SubGoal
 from care_kb.errors import UserError
@@ -37,11 +44,10 @@ from .operator import DirectGoal
 Array = np.ndarray
 Goal = Callable[[Observation], Array]
 
-POUR_TILT = math.radians(110.0)
-"""How far a direct-mode person tilts the bottle over the bowl: past horizontal (the bottle's
-base above its rim), as the shared pour's third phase requires before it turns back."""
-POUR_HOLD = 1.0
-"""Seconds the person holds the bottle tilted over the bowl, watching it pour."""
+POUR_TILT = math.radians(120.0)
+"""How far a direct-mode person would tilt the bottle over the bowl, at most: they tilt toward
+it until the stream is steady, hold, and stop when they see the glass's worth in the bowl
+(``steady_pour``, the shared-mode person's own way of pouring)."""
 GRASP_TOLERANCE = 0.006
 """How close (m) the person brings the hand to a grasp or put-down pose before pressing grip
 (direct control closes on an object whose grasp frame is within 4 cm)."""
@@ -86,6 +92,21 @@ def _object_to(name: str, wanted: Array) -> Goal:
         return np.asarray(target @ invert(np.asarray(o.objects[name])) @ np.asarray(o.ee_pose))
 
     return goal
+
+
+def _stream_into(source: str, goal: str) -> Callable[[Observation, Array], Array]:
+    """A person watching the stream out of ``source`` moves the hand level by how far it lands
+    from the middle of ``goal``'s opening (its toolframe, as they see the bowl)."""
+    def aim(o: Observation, target: Array) -> Array:
+        landing = seen_stream(o, source)
+        if landing is None:
+            return target
+        centre = np.asarray(o.objects[goal], dtype=float)[:3, 3]
+        out = np.array(target, dtype=float)
+        out[:2, 3] += centre[:2] - landing[:2]
+        return out
+
+    return aim
 
 
 def _raised(T: Array, dz: float) -> Array:
@@ -142,7 +163,8 @@ def pick_place_goals(kb: KnowledgeBase) -> list[DirectGoal]:
 
 
 def pour_goals(kb: KnowledgeBase) -> list[DirectGoal]:
-    """Pick the bottle, tilt it over the bowl past horizontal, set it upright, put it back."""
+    """Pick the bottle, tilt it over the bowl until a glass's worth is in, set it upright, put
+    it back."""
     goals, _ = _pick(kb, "bottle")
     home = kb.pose("bottle")
     bowl = kb.pose("bowl")
@@ -162,7 +184,9 @@ def pour_goals(kb: KnowledgeBase) -> list[DirectGoal]:
     tilted = rotate_about_line(upright_at_p, P, axis, POUR_TILT)
     goals += [
         _g(_object_to("bottle", beside), "beside bowl", True, tolerance=0.02, dwell=0.1),
-        _g(_object_to("bottle", tilted), "tilt, pour", True, tolerance=0.015, dwell=POUR_HOLD),
+        _g(steady_pour("bottle", _object_to("bottle", tilted), _object_to("bottle", beside),
+                       aim=_stream_into("bottle", "bowl")),
+           "tilt, pour", True, tolerance=0.015, done=poured_enough("bowl", GLASS), timeout=40.0),
         _g(_object_to("bottle", beside), "upright", True, tolerance=0.02, dwell=0.1),
     ]
     return goals + _put_down("bottle", home)

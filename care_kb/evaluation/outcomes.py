@@ -10,8 +10,9 @@ by step (a judge is stateful: "the bottle was tilted over the bowl" is remembere
 * ``pick-place`` — the bottle was held, and now stands upright (within 8°) on the desk,
   let go, within :data:`PLACE_TOLERANCE` of its spot (12 cm to the freer side of where it
   stood, the task's rule);
-* ``pour`` — the bottle was tilted past horizontal (its base above its rim) with its rim
-  above the bowl's opening, and now stands upright on the desk, let go;
+* ``pour`` — the liquid (``care_kb.sim.liquid``): at least :data:`POURED_FRACTION` of a
+  glass (``tasks.GLASS``) is in the bowl, at most :data:`SPILL_FRACTION` of what left the
+  bottle was spilled, and the bottle stands upright on a support again, let go;
 * ``wipe`` — the wiper's edge (its toolframe) swept the glass in contact (within
   :data:`CONTACT` of the plane, inside the region of interest; lifted for at most
   :data:`MAX_GAP`) in at least two strokes of :data:`MIN_STROKE` each, back and forth, and
@@ -31,11 +32,11 @@ from typing import Any
 
 import numpy as np
 
-from care_kb.control.tasks import PLACED_WITHIN, pick_place_spot
+from care_kb.control.tasks import GLASS, PLACED_WITHIN, pick_place_spot
 from care_kb.errors import UserError
-from care_kb.geometry import tilt_angle
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.kb.placement import roi_plane
+from care_kb.sim.world_facts import resting_on, supports_of, tilt_of
 
 Array = np.ndarray
 
@@ -58,6 +59,10 @@ MAX_GAP = 0.3
 """wipe: a sweep survives the edge leaving the glass for at most this long (s): a wiper
 lifted for a moment still wipes the stroke."""
 STROKES = 2
+POURED_FRACTION = 0.8
+"""pour: the fraction of the intended amount that must end up in the target."""
+SPILL_FRACTION = 0.05
+"""pour: the most of what left the source that may have missed the target."""
 OPEN_FRACTION = 0.9
 """drawer: the fraction of its travel the drawer must be pulled out to."""
 
@@ -136,46 +141,60 @@ class PickPlaceJudge(Judge):
 
 
 class PourJudge(Judge):
+    """The pour as the liquid shows it: at least :data:`POURED_FRACTION` of the intended
+    amount (a glass, ``tasks.GLASS``) in the bowl, at most :data:`SPILL_FRACTION` of what left
+    the bottle spilled, and the bottle back upright on a support, let go."""
+
     task = "pour"
 
-    def __init__(self, kb: KnowledgeBase) -> None:
-        tool = kb.relative_pose("bottle", CARE.toolframe)
-        assert tool is not None
-        self.tool = tool
-        bowl_tool = kb.relative_pose("bowl", CARE.toolframe)
-        assert bowl_tool is not None
-        self.bowl_tool = bowl_tool
-        self.radius = kb.number("bowl", CARE.radius)
-        self.rests = _RestsOn(kb, "desk")
-        self.held = False
-        self.poured = False
-        self.max_tilt_over = 0.0
+    def __init__(self, kb: KnowledgeBase, source: str = "bottle", target: str = "bowl",
+                 intended: float = GLASS) -> None:
+        self.source, self.target, self.intended = source, target, intended
+        self.planes = supports_of(kb)
+        self.max_tilt = 0.0
+        self.flow_steps = 0
+        self.max_flow = 0.0
+        self.first_flow: float | None = None
+        self.last_flow: float | None = None
+        self._liquids: Any = None
 
     def update(self, sim: Any) -> None:
-        if sim.bound != "bottle":
-            return
-        self.held = True
-        T = sim.object_pose("bottle")
-        rim = (T @ self.tool)[:3, 3]
-        # Where the bowl is now: a hand passing by may have nudged it, and pouring into the
-        # bowl where it stands is the task.
-        bowl = sim.object_pose("bowl")
-        bowl_rim = (bowl @ self.bowl_tool)[:3, 3]
-        over = float(np.linalg.norm(rim[:2] - bowl[:2, 3])) < self.radius and rim[2] > bowl_rim[2]
-        if over:
-            tilt = tilt_angle(T)
-            self.max_tilt_over = max(self.max_tilt_over, tilt)
-            self.poured |= tilt > math.pi / 2
+        liquids = self._liquids = sim.liquids
+        self.max_tilt = max(self.max_tilt, tilt_of(sim.object_pose(self.source)))
+        flow = liquids.flowing(self.source)
+        if flow > 0.0:
+            now = self.steps * self.dt
+            self.flow_steps += 1
+            self.max_flow = max(self.max_flow, flow)
+            self.first_flow = now if self.first_flow is None else self.first_flow
+            self.last_flow = now
+
+    def amounts(self) -> tuple[float, float, float]:
+        """(in the target, spilled, left the source), m³."""
+        liquids = self._liquids
+        if liquids is None:
+            return 0.0, 0.0, 0.0
+        return liquids.volume(self.target), liquids.spilled, liquids.left[self.source]
 
     def verdict(self, sim: Any) -> bool:
-        if not self.poured or sim.bound is not None:
+        inside, spilled, left = self.amounts()
+        if inside < POURED_FRACTION * self.intended or spilled > SPILL_FRACTION * max(left, 1e-12):
             return False
-        T = sim.object_pose("bottle")
-        return _upright(T) and self.rests(T)
+        if sim.bound is not None:
+            return False
+        return resting_on(sim.object_pose(self.source), self.planes, None) is not None
 
     def details(self) -> dict[str, Any]:
-        return {"held": self.held, "poured": self.poured,
-                "max_tilt_over_bowl_deg": round(math.degrees(self.max_tilt_over), 1)}
+        inside, spilled, left = self.amounts()
+        ml = 1e6
+        return {"poured_ml": round(inside * ml, 1), "spilled_ml": round(spilled * ml, 1),
+                "left_source_ml": round(left * ml, 1), "intended_ml": round(self.intended * ml, 1),
+                "spill_fraction": round(spilled / left, 4) if left > 0 else 0.0,
+                "pour_seconds": round(self.flow_steps * self.dt, 2),
+                "pour_span_seconds": round(self.last_flow - self.first_flow, 2)
+                if self.first_flow is not None and self.last_flow is not None else 0.0,
+                "max_flow_ml_s": round(self.max_flow * ml, 1),
+                "max_tilt_deg": round(math.degrees(self.max_tilt), 1)}
 
 
 class WipeJudge(Judge):

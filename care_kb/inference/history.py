@@ -9,8 +9,10 @@ The replay is kinematic and needs no simulator: the hand is where the log says i
 step's commanded displacement is ``commanded`` against the previous step's ``executed`` frame
 (the first step's against ``commanded − command·dt``); a held object follows the hand rigidly
 from the moment the log says it is held (its grip taken from the KB pose it had then) and is
-written back to the KB where it was let go; ``activity_done`` actions have their PDDL effects
-applied, so the intention graph's candidates follow the world as they did during the run. The
+written back to the KB where it was let go; the hand's facts (``bound``, ``free``, ``on``)
+follow the log's ``held`` as the simulator's read-back had them follow the hand, and
+``activity_done`` actions have their other PDDL effects applied, so the intention graph's
+candidates follow the world as they did during the run. The
 geometric preconditions use the engine's default registry (distance-based, no IK), so a pour's
 reachability may differ from the run's at the edge of the workspace.
 """
@@ -24,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rdflib import Literal
 
 from care_kb.errors import UserError
 from care_kb.geometry import pose_from_xyz_quat
@@ -31,13 +34,17 @@ from care_kb.inference.engine import IntentionEngine
 from care_kb.inference.motion import Motion
 from care_kb.inference.posterior import Belief, PosteriorParams
 from care_kb.jsonlines import read_json_lines
-from care_kb.kb import KnowledgeBase
+from care_kb.kb import CARE, WORLD, KnowledgeBase
+from care_kb.kb.placement import support_under
 from care_kb.symbolic import apply_effects
 
 Array = np.ndarray
 
 WRITE_BACK_PERIOD = 0.1
 """Seconds of history between writes of the held object's pose into the KB (as the controller)."""
+HAND_PREDICATES = ("bound", "free", "on")
+"""The facts the log itself shows (its ``held``): the replay writes them when the hand takes
+or lets go, not when an action's effects say so — as the simulator's read-back does."""
 
 
 @dataclass(frozen=True)
@@ -143,10 +150,12 @@ def _replay(kb: KnowledgeBase, engine: IntentionEngine, rows: Iterable[dict[str,
         # what happened in the step: the hand takes or lets go, actions complete
         now_held = row.get("held")
         if now_held != held:
+            let_go = held
             if held is not None and grip is not None:
                 kb.set_pose(held, executed @ grip)
             held = now_held if isinstance(now_held, str) and kb.has_instance(now_held) else None
             grip = None if held is None else np.linalg.inv(executed) @ kb.pose(held)
+            _hand_facts(kb, engine.manipulator, let_go, held)
         for event in row.get("events") or ():
             if isinstance(event, dict) and event.get("kind") == "activity_done":
                 name = str(event.get("action"))
@@ -156,7 +165,7 @@ def _replay(kb: KnowledgeBase, engine: IntentionEngine, rows: Iterable[dict[str,
                     continue
                 if held is not None and grip is not None:
                     kb.set_pose(held, executed @ grip)
-                apply_effects(kb, action)
+                apply_effects(kb, action, skip=HAND_PREDICATES)
                 out.completed.append(name)
                 actions = {str(a): a for a in engine.graph.paths}
         previous = executed
@@ -166,6 +175,27 @@ def _replay(kb: KnowledgeBase, engine: IntentionEngine, rows: Iterable[dict[str,
     if out.steps:
         out.belief = posterior.belief
     return out
+
+
+def _hand_facts(kb: KnowledgeBase, manipulator: str | None, let_go: str | None, taken: str | None) -> None:
+    """The facts of the hand as the log shows them, written when it takes or lets go (as the
+    simulator's read-back writes them during a run): what it holds is ``bound`` and on
+    nothing, the hand ``free`` when it holds nothing, an object let go ``on`` the support it
+    rests on (if any)."""
+    if manipulator is None:
+        return
+    arm = WORLD[manipulator]
+    with kb.transaction() as graph:
+        graph.remove((arm, CARE.free, None))
+        graph.add((arm, CARE.free, Literal(taken is None)))
+        if let_go is not None:
+            graph.remove((WORLD[let_go], CARE.bound, None))
+            support = support_under(kb, kb.pose(let_go)) if kb.is_a(let_go, CARE.Portable) else None
+            if support is not None:
+                graph.add((WORLD[let_go], CARE.on, WORLD[support]))
+        if taken is not None:
+            graph.remove((WORLD[taken], CARE.on, None))
+            graph.add((WORLD[taken], CARE.bound, arm))
 
 
 def _span(out: Replay, belief: Belief, t: float) -> None:

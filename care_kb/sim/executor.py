@@ -6,18 +6,25 @@
         sim.bind("bottle")            # close the fingers, hold it
         ...
         sim.release()
-        sim.read_back()               # object poses into the KB, one transaction
+        sim.advance(0.01)             # the world for a control step: physics and liquid
+        sim.read_back()               # poses and observed facts into the KB, one transaction
         sim.snapshot("view.png")      # the user's view (thesis Fig. 33)
 
 Each executor owns its physics client (``DIRECT`` unless ``gui=True``) and passes its id to
 every PyBullet call, so several coexist (tests, a planner's look-ahead) and none uses the
 global default client. Modes (see :mod:`care_kb.sim.arm`): ``dynamic`` — position control,
 the default; ``kinematic`` — the arm is put at its targets at once, what teleoperation uses.
+
+The executor is the physical world: rigid bodies on a floor (PyBullet), and liquid in the
+containers (:mod:`care_kb.sim.liquid`). :meth:`Executor.advance` moves both on by a control
+step's simulated time, physics in fixed steps of ``time_step``; :meth:`Executor.read_back`
+writes what moved and the facts the world shows (:mod:`care_kb.sim.world_facts`) to the KB.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 from pathlib import Path
 from types import TracebackType
 
@@ -32,9 +39,11 @@ from care_kb.sim._bullet import p
 from care_kb.sim.arm import HOME_Q, Mode
 from care_kb.sim.bodies import set_body_frame
 from care_kb.sim.camera import Camera, render, user_seat
+from care_kb.sim.liquid import Liquids
 from care_kb.sim.png import write_png
 from care_kb.sim.scene import Scene, SimObject, build_scene, wake
 from care_kb.sim.skills import Binding, Hand
+from care_kb.sim.world_facts import floor_of, observed_changes, supports_of
 
 Array = np.ndarray
 
@@ -45,6 +54,12 @@ MOVED_POSITION = 1e-6
 MOVED_ANGLE = 1e-6
 """… or turned more than this (rad) from its KB pose."""
 _MODES = ("kinematic", "dynamic")
+_DYNAMIC_GROUP = 1
+_RAY_HIDDEN = 1 << 10
+_RAY_VISIBLE = -1 ^ _RAY_HIDDEN
+"""Collision groups: Bullet puts a dynamic body in group 1 (mask all) and a static one in
+group 2; a ray for the liquid's stream tests every group but :data:`_RAY_HIDDEN`, and the
+dynamic bodies it looks through are moved there meanwhile."""
 
 
 class Executor:
@@ -73,6 +88,14 @@ class Executor:
             self.scene: Scene = build_scene(self.client, kb, manipulator, robot,
                                             HOME_Q if q0 is None else q0)
             self.hand = Hand(self.scene)
+            self._bodies = {(o.body, o.link): name for name, o in self.scene.objects.items()}
+            self._floor_name = floor_of(kb)
+            self._aligned = {name: o.link < 0 and o.articulation is None and _axis_aligned(o.inertial)
+                             for name, o in self.scene.objects.items()}
+            self.liquids = Liquids.from_kb(kb, self.scene.objects, self.surface_below)
+            self.time = 0.0
+            """Simulated seconds :meth:`advance` has moved the world on."""
+            self._physics_time = 0.0
             self.start_poses: dict[str, Array] = {name: self.object_pose(name) for name in self.objects}
             """Where each object was when the simulation started (a task's success test
             compares with it: "placed 12 cm to the left of where it stood")."""
@@ -110,6 +133,11 @@ class Executor:
     @property
     def robot_id(self) -> int:
         return self.scene.arm.body
+
+    @property
+    def manipulator(self) -> str:
+        """The KB name of the simulated arm."""
+        return self.scene.manipulator
 
     @property
     def robot(self) -> RobotModel:
@@ -176,6 +204,57 @@ class Executor:
                 arm.enforce()
             self.hand.follow(self.mode)
 
+    def advance(self, dt: float) -> None:
+        """Move the world on by ``dt`` simulated seconds: physics in steps of ``time_step``
+        (as many as bring its clock to the world's, so bodies fall at the real rate whatever
+        the control period), then the liquid (pours, streams, spills) over ``dt``."""
+        if not (dt >= 0.0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be a finite number of seconds >= 0, got {dt!r}")
+        self.time += dt
+        n = 0
+        while self._physics_time + 0.5 * self.time_step <= self.time:
+            self._physics_time += self.time_step
+            n += 1
+        if n:
+            self.step(n)
+        self.liquids.step(dt, self.object_pose, self.tilt)
+
+    def tilt(self, name: str) -> float:
+        """The angle (rad) between a free object's z axis and world up (cheap: no frame)."""
+        obj = self._object(name)
+        if not self._aligned[name]:
+            T = self.scene.object_frame(name)
+            return math.acos(max(-1.0, min(1.0, float(T[2, 2]))))
+        _, (qx, qy, _qz, _qw) = p.getBasePositionAndOrientation(obj.body, physicsClientId=self.client)
+        return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
+
+    def surface_below(self, x: float, y: float, z: float, ignore: str | None = None
+                      ) -> tuple[str | None, float]:
+        """What lies straight below ``(x, y, z)``: the KB name of the first body hit (the
+        floor's, ``"floor"`` when the world names none) and the hit's height; (None, z)
+        when nothing is there. The held object and ``ignore`` are looked through (their
+        collision group is taken out of the ray's mask for the test)."""
+        skipped = [o for o in (self._object(n) for n in {self.hand.bound, ignore} if n is not None)
+                   if o.dynamic and o.link < 0]
+        for obj in skipped:
+            p.setCollisionFilterGroupMask(obj.body, obj.link, _RAY_HIDDEN, -1, physicsClientId=self.client)
+        try:
+            hit = p.rayTest([x, y, z], [x, y, -1.0], collisionFilterMask=_RAY_VISIBLE,
+                            physicsClientId=self.client)[0]
+        finally:
+            for obj in skipped:
+                p.setCollisionFilterGroupMask(obj.body, obj.link, _DYNAMIC_GROUP, -1,
+                                              physicsClientId=self.client)
+        body, link, position = hit[0], hit[1], hit[3]
+        if body < 0:
+            return None, z
+        if body == self.scene.floor:
+            return (self._floor_name or "floor"), float(position[2])
+        name = self._bodies.get((body, link)) or self._bodies.get((body, -1))
+        if name is None and body == self.robot_id:
+            name = self.scene.manipulator
+        return name, float(position[2])
+
     def joint_positions(self) -> Array:
         return self.scene.arm.joint_positions()
 
@@ -223,17 +302,27 @@ class Executor:
         return {name: self.scene.object_frame(name) for name in sorted(self.scene.objects)}
 
     def read_back(self, kb: KnowledgeBase | None = None) -> list[str]:
-        """Write the objects that moved (> 1e-6 m or rad) into the KB as one transaction;
-        the names written."""
+        """Write the objects that moved (> 1e-6 m or rad), and the facts the world shows
+        (:func:`~care_kb.sim.world_facts.observed_changes`: what stands on what, what lies
+        tipped over, volumes, fills and spills), into the KB as one transaction — validated
+        when facts changed; the names of the objects whose pose was written."""
         kb = self.kb if kb is None else kb
+        poses = self.poses()
         changed: list[tuple[str, Array]] = []
-        for name, T in self.poses().items():
+        for name, T in poses.items():
             old = kb.pose(name)
             if (np.linalg.norm(T[:3, 3] - old[:3, 3]) > MOVED_POSITION
                     or rotation_angle(T, old) > MOVED_ANGLE):
                 changed.append((name, T))
-        if changed:
-            kb.set_poses(changed)
+        add, remove = observed_changes(kb, self, self.liquids, poses, supports_of(kb))
+        if changed or add or remove:
+            with kb.transaction(validate=bool(add or remove)) as graph:
+                if changed:
+                    kb.set_poses(changed)
+                for t in remove:
+                    graph.remove(t)
+                for t in add:
+                    graph.add(t)
         return [name for name, _ in changed]
 
     # -- pictures ------------------------------------------------------------------------------
@@ -248,3 +337,9 @@ class Executor:
                  camera: Camera | None = None) -> Path:
         """Write a PNG of the scene from the user's seat (or ``camera``); its path."""
         return write_png(path, self.render(width, height, camera))
+
+
+def _axis_aligned(inertial: Array) -> bool:
+    """Whether a body's centre-of-mass frame has the object frame's orientation (then the
+    base's quaternion is the object's)."""
+    return bool(np.allclose(inertial[:3, :3], np.eye(3), atol=1e-9))

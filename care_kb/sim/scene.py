@@ -135,8 +135,7 @@ def build_scene(client: int, kb: KnowledgeBase, manipulator: str | None = None,
     arm_name = manipulator_of(kb, manipulator)
     base = kb.pose(arm_name)
     robot = (robot or load_robot()).with_base(base)
-    floor = create_body(client, BodySpec((Part.box((8.0, 8.0, 0.02), (0.0, 0.0, -0.01),
-                                                   FLOOR_RGBA),)), np.eye(4))
+    floor = create_floor(client)
     objects: dict[str, SimObject] = {}
     for plan in plan_bodies(kb):
         body = create_body(client, plan.spec, plan.pose)
@@ -161,6 +160,19 @@ def build_scene(client: int, kb: KnowledgeBase, manipulator: str | None = None,
             scene.set_joint_value(obj.name, obj.model.initial)
     settle(scene, [floor] + ([pedestal] if pedestal is not None else []))
     return scene
+
+
+def create_floor(client: int) -> int:
+    """The floor at z = 0: an unbounded plane (a half-space: nothing falls through it, however
+    fast), drawn as an 8 m square. Every world has it, named or not in the KB (``care:Floor``)."""
+    collision = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
+    visual = p.createVisualShape(p.GEOM_BOX, halfExtents=[4.0, 4.0, 0.01], rgbaColor=list(FLOOR_RGBA),
+                                 visualFramePosition=[0.0, 0.0, -0.01], physicsClientId=client)
+    body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision,
+                             baseVisualShapeIndex=visual, physicsClientId=client)
+    if body < 0:
+        raise RuntimeError("PyBullet could not create the floor")
+    return int(body)
 
 
 def settle(scene: Scene, supports: Iterable[int] = ()) -> None:

@@ -336,12 +336,27 @@ def fact_triples(fact: Fact, value: bool = True) -> list[Triple]:
     return [(WORLD[s], prop, WORLD[o])] if value else []
 
 
-def effect_triples(action: GroundAction) -> tuple[list[Triple], list[Triple]]:
-    """The (to add, to remove) triples of an action's effects: deletes first, adds win."""
+def observed_predicates(kb: KnowledgeBase) -> frozenset[str]:
+    """The PDDL predicates whose properties the ontology marks ``care:observed``: the
+    simulator's read-back derives them from the world (``on``, ``filled``, ``empty``)."""
+    voc = _vocabulary()
+    names = set()
+    for prop in kb.graph.subjects(CARE.observed, Literal(True)):
+        name = (voc.binary.get(prop) or voc.unary.get(prop)) if isinstance(prop, URIRef) else None
+        if name is not None:
+            names.add(name)
+    return frozenset(names)
+
+
+def effect_triples(action: GroundAction, skip: Collection[str] = ()) -> tuple[list[Triple], list[Triple]]:
+    """The (to add, to remove) triples of an action's effects: deletes first, adds win;
+    effects on the predicates in ``skip`` are left out."""
     to_add: dict[Triple, None] = {}
     to_remove: dict[Triple, None] = {}
 
     def put(fact: Fact, value: bool) -> None:
+        if fact.predicate in skip:
+            return
         for t in fact_triples(fact, not value):
             to_remove[t] = None
             to_add.pop(t, None)
@@ -356,14 +371,19 @@ def effect_triples(action: GroundAction) -> tuple[list[Triple], list[Triple]]:
     return list(to_add), list(to_remove)
 
 
-def apply_effects(kb: KnowledgeBase, action: GroundAction) -> Change:
+def apply_effects(kb: KnowledgeBase, action: GroundAction, skip_observed: bool = False,
+                  skip: Collection[str] = ()) -> Change:
     """Write ``action``'s effects to the KB as one validated transaction; return the change.
 
     Deletes are applied before adds (PDDL semantics: an atom both deleted and added holds).
     A change that violates the shapes is rolled back and raises
-    :class:`~care_kb.errors.ValidationError`; nothing is announced then.
+    :class:`~care_kb.errors.ValidationError`; nothing is announced then. With
+    ``skip_observed`` the effects on observed predicates (:func:`observed_predicates`) are
+    not written: a simulated world shows them, and its read-back writes them (the caller
+    runs both in one transaction); ``skip`` names further predicates to leave out.
     """
-    to_add, to_remove = effect_triples(action)
+    skipped = set(skip) | (observed_predicates(kb) if skip_observed else set())
+    to_add, to_remove = effect_triples(action, skipped)
     captured: list[Change] = []
 
     def capture(change: Change) -> None:

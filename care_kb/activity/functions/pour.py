@@ -1,11 +1,24 @@
 """Pour (thesis 4.5.2, Figs. 12 and 26): tilt about the bottle frame, then about its toolframe,
-then return upright.
+then return upright — with real liquid (:mod:`care_kb.sim.liquid`).
 
 The angle comes from the user's command (the thesis scales it, so the user controls the pour
 and can stop or reverse it): ``θ = POUR_GAIN · (d·û) + ω·r̂``, with ``d`` the commanded
 displacement, ``û`` the horizontal direction from the bottle frame to the target's toolframe,
 ``ω`` the commanded rotation vector and ``r̂`` the tilt axis. A command towards the target
-tilts the bottle towards it; away tilts it back.
+tilts the bottle towards it; away tilts it back; none holds the angle, and the pour goes on.
+
+What the liquid adds (the view's :class:`~care_kb.activity.context.LiquidReading`; without
+one — a KB-backed view — the thesis's geometry alone):
+
+* phase 1 tilts only up to :data:`END_MARGIN` short of the critical angle: nothing pours
+  until the mouth is over the target;
+* phase 2 tilts at most to :data:`MAX_POUR_TILT`, and moves the bottle so that the stream
+  lands in the middle of the target's opening (:data:`AIM_GAIN` of the error a step, at most
+  :data:`AIM_STEP`) — the user sets how fast it pours, the constraint where;
+* phase 3 (return upright) starts when the pour has ended (:func:`pour_ended`): something was
+  poured and the user has tilted back :data:`END_MARGIN` below the critical angle, so the
+  stream has stopped. The thesis's "base above the rim" test ended a pour the moment the
+  bottle passed horizontal, a flick: a half-full bottle only starts to pour at ~84°.
 """
 
 from __future__ import annotations
@@ -32,6 +45,7 @@ from care_kb.geometry import (
     sub3,
     tilt_angle,
 )
+from care_kb.kb import CARE
 
 Array = np.ndarray
 
@@ -41,6 +55,18 @@ POUR_GAIN = 5.0
 RETURN_STEP = 0.05
 #: Upright within this tilt (rad): the IK solves rotations to 1e-5 rad, so exact zero never comes.
 UPRIGHT_TOLERANCE = 1e-3
+#: The pour tilts no further than this (rad): past it the hand would turn over.
+MAX_POUR_TILT = math.radians(130.0)
+#: How far (rad) below the critical angle the source stays before it is over the target, and
+#: how far the user tilts back for the pour to have ended.
+END_MARGIN = math.radians(3.0)
+#: A pour has happened once this much (m³, 2 mL) has left the source.
+MIN_POURED = 2e-6
+#: The fraction of the stream's miss corrected each step, and the most (m) in one step.
+AIM_GAIN = 0.1
+AIM_STEP = 0.002
+#: The aim keeps the rim within this fraction of the target opening's radius of its middle.
+AIM_RIM = 0.7
 
 
 def pour_angle(commanded: Array, current: Array, F: Array, Tc: Array, axis: Array) -> float:
@@ -62,12 +88,20 @@ def _unpack(ctx: ActivityContext, args: Sequence[Any]) -> tuple[ObjectArg, Frame
     return src, src_tool, src.world(ctx), goal.world(ctx), goal_tool.world(ctx)
 
 
+def _limited(theta: float, tilt: float, most: float) -> float:
+    """``theta`` such that the tilt stays within [0, ``most``] (never forcing a tilt back)."""
+    return max(-tilt, min(theta, max(0.0, most - tilt)))
+
+
 @REGISTRY.geometric("pour_rotate_frame")
 def pour_rotate_frame(ctx: ActivityContext, args: Sequence[Any], commanded: Array, current: Array) -> Array:
-    """Phase 1: the bottle tilted about its frame, axis ``l1 × l2`` (35)–(39), ERRATA (39)."""
+    """Phase 1: the bottle tilted about its frame, axis ``l1 × l2`` (35)–(39), ERRATA (39);
+    short of the critical angle (nothing pours before the mouth is over the target)."""
     src, _tool, F, Fc, Tc = _unpack(ctx, args)
     theta = pour_angle(commanded, current, F, Tc, pour_axis(F, Fc, Tc))
-    theta = max(theta, -tilt_angle(F))  # tilting back stops at upright
+    liquid = ctx.liquid(src.name)
+    most = MAX_POUR_TILT if liquid is None else min(MAX_POUR_TILT, liquid.critical_angle - END_MARGIN)
+    theta = _limited(theta, tilt_angle(F), most)
     g = grip(ctx, src.name, current)
     return hand_for(pour_phase1(F, Fc, Tc, theta), g)
 
@@ -76,13 +110,46 @@ def pour_rotate_frame(ctx: ActivityContext, args: Sequence[Any], commanded: Arra
 def pour_rotate_toolframe(
     ctx: ActivityContext, args: Sequence[Any], commanded: Array, current: Array
 ) -> Array:
-    """Phase 2: the bottle tilted about its toolframe (the rim stays put), (40)–(41)."""
+    """Phase 2: the bottle tilted about its toolframe (the rim stays put), (40)–(41), up to
+    :data:`MAX_POUR_TILT`; the stream aimed at the middle of the target's opening."""
     src, tool, F, Fc, Tc = _unpack(ctx, args)
     t_b = F @ tool.relative
     theta = pour_angle(commanded, current, F, Tc, pour_axis(t_b, Fc, Tc))
-    theta = max(theta, -tilt_angle(F))
+    theta = _limited(theta, tilt_angle(F), MAX_POUR_TILT)
+    F2 = pour_phase2(F, tool.relative, Fc, Tc, theta)
+    liquid = ctx.liquid(src.name)
+    if liquid is not None:
+        goal_radius = float(ctx.value(args[2].name, CARE.mouthRadius) or ctx.value(args[2].name, CARE.radius))
+        F2 = _aimed(ctx, src.name, F2, tool.relative, Tc[:3, 3], liquid.throw, AIM_RIM * goal_radius)
     g = grip(ctx, src.name, current)
-    return hand_for(pour_phase2(F, tool.relative, Fc, Tc, theta), g)
+    return hand_for(F2, g)
+
+
+def _aimed(ctx: ActivityContext, name: str, F: Array, tool_rel: Array, centre: Array,
+           throw: Array | None, rim_within: float) -> Array:
+    """``F`` moved level toward where the stream out of its lip (and on by ``throw``, where
+    the current stream lands from it) meets the middle of the target's opening — its rim kept
+    within ``rim_within`` of the middle (horizontally), where phase 2's test holds it."""
+    mouth = float(ctx.value(name, CARE.mouthRadius) or 0.0)
+    rim = F @ tool_rel
+    axis = F[:3, 2]
+    down = np.array([0.0, 0.0, -1.0]) + float(axis[2]) * axis
+    n = float(np.linalg.norm(down))
+    lip = rim[:3, 3] + (mouth * down / n if n > 1e-9 else 0.0)
+    landing = lip + (throw if throw is not None else 0.0)
+    error = np.array([centre[0] - landing[0], centre[1] - landing[1]])
+    step = AIM_GAIN * error
+    size = float(np.linalg.norm(step))
+    if size > AIM_STEP:
+        step *= AIM_STEP / size
+    rim_xy = rim[:2, 3] + step
+    off = rim_xy - centre[:2]
+    d = float(np.linalg.norm(off))
+    if d > rim_within:
+        step -= off * (1.0 - rim_within / d)
+    out = np.array(F, dtype=float)
+    out[:2, 3] += step
+    return out
 
 
 @REGISTRY.phase_shift("above")
@@ -94,6 +161,21 @@ def above(ctx: ActivityContext, args: Sequence[Any]) -> float:
     pa, pb = a.point(ctx), b.point(ctx)
     horizontal = float(math.hypot(pa[0] - pb[0], pa[1] - pb[1]))
     return max(horizontal - radius.value, float(pb[2] - pa[2]))
+
+
+@REGISTRY.phase_shift("pour_ended")
+def pour_ended(ctx: ActivityContext, args: Sequence[Any]) -> float:
+    """Positive once the pour has ended: at least :data:`MIN_POURED` has left the source since
+    it was upright, and it is tilted back more than :data:`END_MARGIN` below its critical angle
+    (the radians to spare); −1 before. Without a liquid model, the thesis's test: how much
+    higher the bottle frame (its base) is than its toolframe (:func:`frame_above_toolframe`)."""
+    src, _tool = args
+    liquid = ctx.liquid(src.name)
+    if liquid is None:
+        return frame_above_toolframe(ctx, args)
+    if liquid.poured < MIN_POURED:
+        return -1.0
+    return liquid.critical_angle - END_MARGIN - tilt_angle(src.world(ctx))
 
 
 @REGISTRY.phase_shift("frame_above_toolframe")

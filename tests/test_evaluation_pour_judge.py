@@ -1,0 +1,99 @@
+"""The pour judge reads the physical world: synthetic pours through the simulator (the bottle
+moved frame by frame, the liquid flowing as it will) — a slow full pour passes, a flick over
+the bowl, a spill and a bottle left lying fail."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+
+import numpy as np
+
+from care_kb.evaluation.outcomes import PourJudge
+from care_kb.geometry import make_pose, rot_x, rot_y
+from care_kb.kb import KnowledgeBase
+from care_kb.sim.executor import Executor
+
+MOUTH = np.array([0.0, 0.0, 0.24])  # the bottle's toolframe
+DT = 0.01
+
+
+def tilted(angle: float, mouth_at: np.ndarray) -> np.ndarray:
+    R = rot_y(angle)[:3, :3]
+    return make_pose(R, np.asarray(mouth_at) - R @ MOUTH)
+
+
+Pour = Callable[[Executor], Iterator[np.ndarray]]
+
+
+def judged(pour: Pour, end: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[bool, dict]:
+    """Run ``pour`` (bottle frames, one a step), put the bottle back where it stood (or at
+    ``end(home)``), let it settle, and ask the judge."""
+    kb = KnowledgeBase.from_scene("pouring")
+    judge = PourJudge(kb)
+    ok = False
+    with Executor(kb, mode="kinematic") as sim:
+        home = sim.object_pose("bottle")
+        for T in pour(sim):
+            sim.set_object_pose("bottle", T)
+            sim.advance(DT)
+            ok = judge(kb, sim)
+        final = home if end is None else end(home)
+        sim.set_object_pose("bottle", final)
+        for _ in range(60):
+            sim.advance(DT)
+            ok = judge(kb, sim)
+    return ok, judge.details()
+
+
+def slow_pour(offset: np.ndarray) -> Pour:
+    """The mouth held 14 cm above the bowl's bottom (shifted by ``offset``), tilted slowly from
+    70° on, holding the tilt once it pours, until the bowl holds a glass (200 mL); then back."""
+    def pour(sim: Executor) -> Iterator[np.ndarray]:
+        over = sim.object_pose("bowl")[:3, 3] + np.array([0.0, 0.0, 0.14]) + offset
+        angle = math.radians(70.0)
+        steps = 0
+        while sim.liquids.left["bottle"] < 2.1e-4 and steps < 3000:
+            if sim.liquids.flowing("bottle") < 3e-5:
+                angle = min(angle + 0.002, math.radians(120.0))
+            yield tilted(angle, over)
+            steps += 1
+        while angle > 0.0:
+            angle = max(0.0, angle - 0.01)
+            yield tilted(angle, over)
+    return pour
+
+
+def test_a_slow_full_pour_into_the_bowl_passes() -> None:
+    ok, details = judged(slow_pour(np.array([-0.03, 0.0, 0.0])))
+    assert ok, details
+    assert details["poured_ml"] >= 160.0 and details["spilled_ml"] <= 0.05 * details["left_source_ml"]
+    assert details["pour_seconds"] > 1.0
+
+
+def test_a_flick_over_the_bowl_fails() -> None:
+    def flick(sim: Executor) -> Iterator[np.ndarray]:
+        over = sim.object_pose("bowl")[:3, 3] + np.array([-0.03, 0.0, 0.14])
+        for k in range(16):  # to 100° in 0.15 s, and straight back
+            yield tilted(math.radians(100.0) * k / 15, over)
+        for k in range(15, -1, -1):
+            yield tilted(math.radians(100.0) * k / 15, over)
+
+    ok, details = judged(flick)
+    assert not ok
+    assert details["max_tilt_deg"] >= 99.0 and details["poured_ml"] < 160.0
+
+
+def test_a_pour_beside_the_bowl_spills_and_fails() -> None:
+    ok, details = judged(slow_pour(np.array([-0.20, 0.0, 0.0])))
+    assert not ok
+    assert details["spilled_ml"] > 0.05 * details["left_source_ml"]
+
+
+def test_a_good_pour_with_the_bottle_left_lying_fails() -> None:
+    def lying(home: np.ndarray) -> np.ndarray:
+        return make_pose(rot_x(math.pi / 2)[:3, :3], home[:3, 3] + [0.0, 0.0, 0.036])
+
+    ok, details = judged(slow_pour(np.array([-0.03, 0.0, 0.0])), end=lying)
+    assert not ok
+    assert details["poured_ml"] >= 160.0  # the pour itself was fine

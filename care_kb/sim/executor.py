@@ -43,7 +43,7 @@ from care_kb.sim.liquid import Liquids
 from care_kb.sim.png import write_png
 from care_kb.sim.scene import Scene, SimObject, build_scene, wake
 from care_kb.sim.skills import Binding, Hand
-from care_kb.sim.world_facts import floor_of, observed_changes, supports_of
+from care_kb.sim.world_facts import FactObserver, floor_of, observed_changes
 
 Array = np.ndarray
 
@@ -93,6 +93,7 @@ class Executor:
             self._aligned = {name: o.link < 0 and o.articulation is None and _axis_aligned(o.inertial)
                              for name, o in self.scene.objects.items()}
             self.liquids = Liquids.from_kb(kb, self.scene.objects, self.surface_below)
+            self.facts = FactObserver(kb, self, self.liquids)
             self.time = 0.0
             """Simulated seconds :meth:`advance` has moved the world on."""
             self._physics_time = 0.0
@@ -111,6 +112,9 @@ class Executor:
     def close(self) -> None:
         if not self._closed:
             self._closed = True
+            facts = getattr(self, "facts", None)
+            if facts is not None:
+                facts.close()
             p.disconnect(physicsClientId=self.client)
 
     def __enter__(self) -> Executor:
@@ -314,7 +318,8 @@ class Executor:
             if (np.linalg.norm(T[:3, 3] - old[:3, 3]) > MOVED_POSITION
                     or rotation_angle(T, old) > MOVED_ANGLE):
                 changed.append((name, T))
-        add, remove = observed_changes(kb, self, self.liquids, poses, supports_of(kb))
+        add, remove = (self.facts.changes(poses) if kb is self.kb
+                       else observed_changes(kb, self, self.liquids, poses))
         if changed or add or remove:
             with kb.transaction(validate=bool(add or remove)) as graph:
                 if changed:
@@ -323,6 +328,8 @@ class Executor:
                     graph.remove(t)
                 for t in add:
                     graph.add(t)
+            if (add or remove) and kb is self.kb:
+                self.facts.committed()
         return [name for name, _ in changed]
 
     # -- pictures ------------------------------------------------------------------------------

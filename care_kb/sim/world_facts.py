@@ -25,6 +25,7 @@ triples to add and remove, so a read-back writes only what changed.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Iterable
 from typing import Any, Protocol
@@ -111,6 +112,86 @@ def filled_with(kb: KnowledgeBase, liquids: Liquids, name: str) -> str | None:
 
 def spill_name(surface: str) -> str:
     return f"spill_on_{surface}"
+
+
+OBSERVED = (CARE.on, CARE.tipped, CARE.bound, CARE.free, CARE.volume, CARE.filled, CARE.empty)
+
+
+class FactObserver:
+    """:func:`observed_changes` for one simulated world, ten times a second, cheaply: the
+    world's instances and its supports' planes are read once (again when the KB's types or
+    a support's pose change), and when what the world shows is what it showed at the last
+    read-back and nobody has changed an observed fact since, the KB is not read at all."""
+
+    def __init__(self, kb: KnowledgeBase, world: PhysicalWorld, liquids: Liquids | None) -> None:
+        self.kb, self.world, self.liquids = kb, world, liquids
+        self._last: tuple[Any, ...] | None = None
+        self._pending: tuple[Any, ...] | None = None
+        self._stale = True
+        self._planes: list[RoiPlane] = []
+        self._support_nodes: set[Any] = set()
+        self._portable: list[str] = []
+        self._floor: str | None = None
+        kb.subscribe(self._changed)
+
+    def close(self) -> None:
+        with contextlib.suppress(ValueError):
+            self.kb.unsubscribe(self._changed)
+
+    def _changed(self, change: Any) -> None:
+        """Any change to an observed fact makes the next read-back compare with the KB; one
+        to the world's types or a support's pose re-reads the instances and the planes."""
+        for s, p, _ in (*change.added, *change.removed):
+            if p in (RDF.type, RDFS.subClassOf, CARE.pose) or s in self._support_nodes:
+                self._last = None
+                self._stale = True
+                return
+            if p in OBSERVED:
+                self._last = None
+
+    def _refresh(self) -> None:
+        kb = self.kb
+        supports = kb.instances(CARE.Support)
+        self._support_nodes = {kb.graph.value(WORLD[name], CARE.pose) for name in supports} - {None}
+        self._planes = supports_of(kb)
+        self._portable = kb.instances(CARE.Portable)
+        self._floor = floor_of(kb)
+        self._stale = False
+
+    def changes(self, poses: dict[str, Array]) -> tuple[list[Triple], list[Triple]]:
+        """(to add, to remove) for the world as ``poses`` and the liquid show it."""
+        if self._stale:
+            self._refresh()
+        shown = self._shown(poses)
+        if shown == self._last:
+            return [], []
+        add, remove = observed_changes(self.kb, self.world, self.liquids, poses, self._planes)
+        self._pending = shown
+        if not add and not remove:
+            self._last = shown
+        return add, remove
+
+    def committed(self) -> None:
+        """The read-back's transaction with :meth:`changes`' answer committed: the KB says
+        what the world showed (a rolled-back one leaves the next read-back to compare again)."""
+        self._last = self._pending
+
+    def _shown(self, poses: dict[str, Array]) -> tuple[Any, ...]:
+        held = self.world.bound
+        rows: list[Any] = [held]
+        for name in self._portable:
+            T = poses.get(name)
+            if T is None:
+                continue
+            tipped = held != name and tilt_of(T) > TIPPED_ANGLE
+            on = None if held == name or tipped else resting_on(T, self._planes, self._floor)
+            rows.append((name, on, tipped))
+        liquids = self.liquids
+        if liquids is not None:
+            for name in liquids.models:
+                rows.append((name, round(liquids.volume(name) / VOLUME_RESOLUTION), liquids.content(name)))
+            rows.extend((s.surface, round(s.volume / VOLUME_RESOLUTION)) for s in liquids.spills.values())
+        return tuple(rows)
 
 
 def observed_changes(kb: KnowledgeBase, world: PhysicalWorld, liquids: Liquids | None,

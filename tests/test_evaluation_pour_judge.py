@@ -97,3 +97,13 @@ def test_a_good_pour_with_the_bottle_left_lying_fails() -> None:
     ok, details = judged(slow_pour(np.array([-0.03, 0.0, 0.0])), end=lying)
     assert not ok
     assert details["poured_ml"] >= 160.0  # the pour itself was fine
+
+
+def test_wilson_interval_hand_checked() -> None:
+    from care_kb.evaluation.report import wilson
+
+    lo, hi = wilson(19, 20)  # 95 %: Wilson's (0.764, 0.991)
+    assert (round(lo, 3), round(hi, 3)) == (0.764, 0.991)
+    assert wilson(0, 0) == (0.0, 1.0)
+    lo, hi = wilson(20, 20)
+    assert hi == 1.0 and round(lo, 3) == 0.839

@@ -16,8 +16,10 @@ The files are written to a temporary name and renamed, so a reader never sees ha
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
+import statistics
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -129,6 +131,40 @@ def variants_table(summary: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval (95 % by default) of a success rate ``successes / n``."""
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _spread(rows: Sequence[TrialResult], key: str, scale: float = 1.0) -> str:
+    """The median (range) of a judge figure over ``rows``."""
+    values = [float(r.judge[key]) * scale for r in rows]
+    return f"{statistics.median(values):.1f} ({min(values):.1f}–{max(values):.1f})"
+
+
+def pour_table(results: Sequence[TrialResult], modes: Sequence[str]) -> str:
+    """The pours as the liquid shows them, per mode: success (Wilson 95 %), and the medians
+    (range) of what went into the bowl, what was spilled, and how long it poured."""
+    lines = ["| mode | trials | success (95 % interval) | in the bowl, mL | spilled, mL "
+             "| spilled, % of poured | pouring, s | largest tilt, ° |", "|---|---|---|---|---|---|---|---|"]
+    for mode in modes:
+        rows = [r for r in results if r.task == "pour" and r.mode == mode and "poured_ml" in r.judge]
+        if not rows:
+            continue
+        wins = sum(r.success for r in rows)
+        lo, hi = wilson(wins, len(rows))
+        lines.append(f"| {mode} | {len(rows)} | {wins / len(rows):.0%} ({lo:.0%}–{hi:.0%}) "
+                     f"| {_spread(rows, 'poured_ml')} | {_spread(rows, 'spilled_ml')} "
+                     f"| {_spread(rows, 'spill_fraction', 100.0)} | {_spread(rows, 'pour_seconds')} "
+                     f"| {_spread(rows, 'max_tilt_deg')} |")
+    return "\n".join(lines)
+
+
 def markdown(
     config: StudyConfig,
     results: Sequence[TrialResult],
@@ -162,8 +198,21 @@ def markdown(
         "A trial succeeds when an experimenter watching the simulation would score it done "
         "(`care_kb.evaluation.outcomes`, the same test in both modes); the task's own check on "
         "the KB's facts is reported as `kb_success` in results.json (direct control writes no "
-        "`filled` or `clean` facts).",
+        "`clean` facts).",
         "",
+    ]
+    if "pour" in tasks:
+        parts += [
+            "## Pouring: the liquid",
+            "",
+            "Each mode pours a glass (200 mL) as the simulated person sees the level "
+            "(docs/liquid.md); a pour succeeds with at least 80 % of it in the bowl, at most 5 % "
+            "of what left the bottle spilled, the bottle upright on the desk, let go.",
+            "",
+            pour_table(results, config.modes),
+            "",
+        ]
+    parts += [
         "## Every metric",
         "",
         f"{', '.join(LABELS[m] for m in SUCCESS_ONLY)}: successful trials; "

@@ -66,7 +66,7 @@ MIN_POURED = 2e-6
 AIM_GAIN = 0.1
 AIM_STEP = 0.002
 #: The aim keeps the rim within this fraction of the target opening's radius of its middle.
-AIM_RIM = 0.7
+AIM_RIM = 0.9
 
 
 def pour_angle(commanded: Array, current: Array, F: Array, Tc: Array, axis: Array) -> float:

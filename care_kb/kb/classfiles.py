@@ -76,7 +76,7 @@ def check_class_file(
     ``replace`` allows replacing an installed class file of the same name.
     """
     path = Path(path)
-    graph = loading.parse_turtle(path)
+    graph = loading.parse_turtle(path, limit=True)
     text = path.read_text(encoding="utf-8")
     target = loading.user_classes_dir() / path.name
     if target.exists() and not replace:
@@ -135,7 +135,8 @@ def check_class_file(
     for triple in graph:
         base.add(triple)
     mine = fastshacl.nodes_of(graph)
-    found = [v for v in fastshacl.violations(base) if v.focus in mine]
+    whole_world = fastshacl.target_nodes()  # e.g. "one manipulator": no world here to check
+    found = [v for v in fastshacl.violations(base) if v.focus in mine and v.focus not in whole_world]
     if found:
         raise ValidationError(
             f"{path} violates the shapes; nothing was installed:", fastshacl.describe(found)

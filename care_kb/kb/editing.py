@@ -48,7 +48,7 @@ from care_kb.kb.classfiles import (
 )
 from care_kb.kb.events import Change
 from care_kb.kb.knowledge_base import KnowledgeBase
-from care_kb.kb.namespaces import CARE, WORLD, is_valid_name, local_name
+from care_kb.kb.namespaces import CARE, MAX_NAME_LENGTH, WORLD, is_valid_name, local_name
 from care_kb.kb.objects import pose_triples
 from care_kb.kb.placement import (
     CLEARANCE,
@@ -111,8 +111,10 @@ def _capture(kb: KnowledgeBase) -> Iterator[list[Change]]:
 
 def _check_new_name(kb: KnowledgeBase, name: str) -> URIRef:
     if not is_valid_name(name):
+        shown = repr(name) if len(name) <= 80 else f"{name[:40]!r}... ({len(name)} characters)"
         raise UserError(
-            f"invalid name {name!r}: a letter or _, then letters, digits, _ or - (it is also a PDDL name)"
+            f"invalid name {shown}: a letter or _, then letters, digits, _ or -, at most "
+            f"{MAX_NAME_LENGTH} characters (it is also a PDDL name)"
         )
     iri = WORLD[name]
     if (iri, None, None) in kb.graph or (None, None, iri) in kb.graph:

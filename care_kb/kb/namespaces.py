@@ -21,11 +21,16 @@ PREFIXES: dict[str, Namespace | URIRef] = {
     "sh": SH,
 }
 
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
+#: The longest instance name accepted (it is an IRI's local name and a PDDL object name).
+MAX_NAME_LENGTH = 64
+
+# ``\Z``, not ``$``: ``$`` also matches before a final newline, which would let ``"mug\n"`` in
+_NAME = re.compile(rf"[A-Za-z_][A-Za-z0-9_-]{{0,{MAX_NAME_LENGTH - 1}}}\Z")
 
 
 def is_valid_name(name: str) -> bool:
-    """Instance names are also PDDL object names: a letter or _, then letters, digits, _ or -."""
+    """Instance names are also PDDL object names: a letter or _, then letters, digits, _ or -,
+    at most :data:`MAX_NAME_LENGTH` characters, nothing after (no trailing newline)."""
     return bool(_NAME.match(name))
 
 

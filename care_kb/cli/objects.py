@@ -105,10 +105,13 @@ def run_list(args: argparse.Namespace) -> int:
 def run_add(args: argparse.Namespace) -> int:
     world = open_world(args, writes=True, command="objects add")
     kb = world.kb
-    cls = editing.resolve_class(kb, args.cls)
-    at = editing.parse_at(args.at) if args.at is not None else None
-    added = editing.add_object(kb, args.name, cls, on=args.on, at=at, filled_with=args.filled_with)
-    world.save()
+    try:
+        cls = editing.resolve_class(kb, args.cls)
+        at = editing.parse_at(args.at) if args.at is not None else None
+        added = editing.add_object(kb, args.name, cls, on=args.on, at=at, filled_with=args.filled_with)
+        world.save()
+    finally:
+        world.close()
     for warning in added.warnings:
         print(f"care-kb: warning: {warning}", file=sys.stderr)
     summary = editing.object_summary(kb, args.name)
@@ -136,8 +139,11 @@ def run_add(args: argparse.Namespace) -> int:
 
 def run_remove(args: argparse.Namespace) -> int:
     world = open_world(args, writes=True, command="objects remove")
-    removed = editing.remove_object(world.kb, args.name)
-    world.save()
+    try:
+        removed = editing.remove_object(world.kb, args.name)
+        world.save()
+    finally:
+        world.close()
     if args.json:
         print_json(
             {

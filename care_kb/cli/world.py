@@ -8,7 +8,8 @@ from pathlib import Path
 from care_kb.cli.common import add_json, print_json
 from care_kb.cli.worldopt import DEFAULT_SCENE
 from care_kb.errors import UserError
-from care_kb.kb import KnowledgeBase, loading
+from care_kb.kb import KnowledgeBase, loading, worldlock
+from care_kb.kb.knowledge_base import SAVED_HEADER
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,7 +20,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "new",
         help="write a world file from a built-in scene",
         description="Write a world file (Turtle) that starts as a copy of a built-in scene; "
-        "then change it with `care-kb objects add|remove --world PATH` or `care-kb update --world PATH`.",
+        "then change it with `care-kb objects add|remove --world PATH` or `care-kb update --world PATH`. "
+        "Those commands rewrite the file from its triples: comments and layout are not kept "
+        "(the file's first lines say so).",
     )
     new.add_argument("path", metavar="PATH", help="the world file to write")
     new.add_argument(
@@ -41,7 +44,8 @@ def run_new(args: argparse.Namespace) -> int:
     if path.exists() and not args.force:
         raise UserError(f"{path} exists; pass --force to overwrite it")
     kb = KnowledgeBase.from_file(source)  # the scene validates before it is copied
-    loading.write_atomically(path, source.read_text(encoding="utf-8"))
+    with worldlock.locked(path):
+        loading.write_atomically(path, SAVED_HEADER + source.read_text(encoding="utf-8"))
     objects = kb.instances()
     if args.json:
         print_json({"path": str(path), "scene": args.scene, "instances": objects})

@@ -1,8 +1,10 @@
 """The ``--world`` option shared by the KB commands: open a world, save it atomically.
 
-``--world PATH`` names a world file (Turtle). Without it the built-in ``pouring`` scene is used,
-read-only; ``--world NAME`` where NAME is no file but a built-in scene's name opens that scene,
-read-only too. A command that changes a world refuses a read-only one and says to pass a file.
+``--world PATH`` names a world file (Turtle). A command that changes it holds the file's writer
+lock (:mod:`care_kb.kb.worldlock`) from reading it to saving it. Without it the built-in
+``pouring`` scene is used, read-only; ``--world NAME`` where NAME is no file but a built-in
+scene's name opens that scene, read-only too. A command that changes a world refuses a
+read-only one and says to pass a file.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from care_kb.errors import UserError
-from care_kb.kb import KnowledgeBase, loading
+from care_kb.kb import KnowledgeBase, loading, worldlock
 
 DEFAULT_SCENE = "pouring"
 
@@ -33,12 +35,21 @@ class World:
     kb: KnowledgeBase
     path: Path | None
     label: str
+    locked: bool = False
 
     def save(self) -> None:
-        """Write the world back atomically (temp file + rename)."""
+        """Write the world back atomically (temp file + rename), then give up the writer lock."""
         if self.path is None:  # guarded by open_world(writes=True)
             raise UserError(f"{self.label} is read-only: pass --world PATH")
         self.kb.save(self.path)
+        self.close()
+
+    def close(self) -> None:
+        """Give up the writer lock (taken by ``open_world(writes=True)``; the process's end
+        gives it up too)."""
+        if self.path is not None and self.locked:
+            worldlock.release(self.path)
+            self.locked = False
 
 
 def open_world(args: argparse.Namespace, writes: bool = False, command: str = "") -> World:
@@ -60,7 +71,14 @@ def open_world(args: argparse.Namespace, writes: bool = False, command: str = ""
             f"--world {given}: no such world file; make one with `care-kb world new {given} --scene "
             f"{DEFAULT_SCENE}` (built-in scenes: {', '.join(loading.scene_names())})"
         )
-    return World(KnowledgeBase.from_file(path), path, str(path))
+    if not writes:
+        return World(KnowledgeBase.from_file(path), path, str(path))
+    worldlock.acquire(path)  # before reading: a concurrent writer's save is not lost
+    try:
+        return World(KnowledgeBase.from_file(path), path, str(path), locked=True)
+    except BaseException:
+        worldlock.release(path)
+        raise
 
 
 def read_text_arg(text: str | None, file: str | None, what: str) -> str:

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rdflib.compare import isomorphic
 
-from care_kb.errors import UserError
+from care_kb.errors import UserError, ValidationError
 from care_kb.kb import CARE, Change, KnowledgeBase, editing, loading
 from care_kb.kb.editing import Footprint, pose_at
 
@@ -176,8 +176,12 @@ def test_a_refused_add_changes_nothing_and_announces_nothing() -> None:
 def test_add_a_content_and_a_manipulator() -> None:
     kb = KnowledgeBase.from_scene("pouring")
     editing.add_object(kb, "tea", CARE.Water)
-    editing.add_object(kb, "arm2", CARE.Manipulator, at=pose_at(1.5, 0.0, 0.6))
-    assert kb.is_a("tea", CARE.Content) and kb.value("arm2", CARE.free) is True
+    with pytest.raises(ValidationError, match="a world has exactly one manipulator"):
+        editing.add_object(kb, "arm2", CARE.Manipulator, at=pose_at(1.5, 0.0, 0.6))
+    assert not kb.has_instance("arm2")
+    empty = KnowledgeBase()  # no world yet: its first manipulator is welcome
+    editing.add_object(empty, "arm", CARE.Manipulator, at=pose_at(1.5, 0.0, 0.6))
+    assert kb.is_a("tea", CARE.Content) and empty.value("arm", CARE.free) is True
     editing.add_object(kb, "c", CARE.Cup, on="desk", filled_with="tea")
     assert kb.value("c", CARE.filled) == kb.iri("tea")
 

@@ -80,7 +80,7 @@ def _load_world(given: str | None) -> tuple[Graph | None, Path, str | None]:
     else:
         path = Path(given)
     try:
-        return loading.parse_turtle(path), path, None
+        return loading.parse_turtle(path, limit=True), path, None
     except UserError as exc:
         return None, path, str(exc)
 
@@ -113,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
     found: list[fastshacl.Violation] = []
     world_nodes: set[Any] = fastshacl.nodes_of(world_graph) if world_graph is not None else set()
     world_nodes = {n for n in world_nodes if not (isinstance(n, URIRef) and str(n).startswith(str(CARE)))}
+    world_nodes |= fastshacl.target_nodes()  # "exactly one manipulator" is about the world
 
     def odb(check: Check) -> None:
         assert kb is not None
@@ -179,6 +180,8 @@ def run(args: argparse.Namespace) -> int:
             check.problems.append("not checked: the object database does not load")
             return
         check.problems += [str(v) for v in found if v.focus in world_nodes]
+        assert world_graph is not None
+        check.problems += kb.world_problems(world_graph)
         for s in sorted(
             {s for s in kb.graph.subjects(RDF.type, None) if str(s).startswith(str(WORLD))}, key=str
         ):

@@ -223,6 +223,13 @@ def _run(graph: Graph, shapes: Graph) -> list[Violation]:
 
 
 @functools.lru_cache(maxsize=1)
+def target_nodes() -> frozenset[Any]:
+    """The nodes shapes name by ``sh:targetNode`` (``care:Manipulator``: one per world): a
+    change of types, and loading a world, check them besides the nodes touched."""
+    return frozenset(_shapes().objects(None, SH.targetNode))
+
+
+@functools.lru_cache(maxsize=1)
 def _shape_targets() -> dict[URIRef, tuple[tuple[URIRef, Any], ...]]:
     """Each node shape's target declarations: ``(sh:targetClass, care:Pose)`` …"""
     shapes = _shapes()

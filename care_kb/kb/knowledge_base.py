@@ -9,21 +9,28 @@ announced to subscribers (the intention graph, the simulator) as one :class:`Cha
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 from rdflib import RDF, BNode, Graph, URIRef
 from rdflib.plugins.sparql import prepareQuery, prepareUpdate
+from rdflib.plugins.sparql.sparql import Update
 from rdflib.query import Result
 
 from care_kb.errors import UserError, ValidationError
-from care_kb.kb import loading
+from care_kb.kb import fastshacl, loading, world_rules
 from care_kb.kb.events import Change, Subscriber
 from care_kb.kb.namespaces import PREFIXES, WORLD
 from care_kb.kb.objects import ObjectAccess
 from care_kb.kb.store import RecordingMemory
 from care_kb.kb.validation import Validator
+
+#: The first lines of every saved world: a save rewrites the file from its triples.
+SAVED_HEADER = (
+    "# A care-kb world file. care-kb rewrites it from its triples on every change\n"
+    "# (objects add|remove, update): comments and layout are not kept.\n"
+)
 
 
 class KnowledgeBase(ObjectAccess):
@@ -57,12 +64,33 @@ class KnowledgeBase(ObjectAccess):
 
     @classmethod
     def from_file(cls, path: str | Path) -> KnowledgeBase:
-        """A world file: Turtle with instances, poses and facts."""
+        """A world file: Turtle with instances, poses and facts.
+
+        Refused (one line per problem) when it is too big (``loading.MAX_FILE_BYTES``), says
+        anything but instances and their facts (:mod:`care_kb.kb.world_rules`: no class,
+        property or shape changes, known classes only), or violates the shapes (exactly one
+        manipulator among them).
+        """
         path = Path(path)
-        world = loading.parse_turtle(path)
+        world = loading.parse_turtle(path, limit=True)
         kb = cls(world, source=path)
+        problems = kb.world_problems(world)
+        if problems:
+            raise ValidationError(f"{path} is not a world file care-kb accepts:", problems)
         kb.check_world()
         return kb
+
+    def world_problems(self, world: Graph) -> list[str]:
+        """What a world file's triples say that a world may not (:mod:`~care_kb.kb.world_rules`)."""
+        own = [t for t in world if t not in self._static]
+        names = self.graph.namespace_manager
+        return world_rules.triple_problems(own, names) + world_rules.class_problems(
+            world_rules.instance_types(own), set(self.known_classes()), self.static_terms(), names
+        )
+
+    def static_terms(self) -> set[Any]:
+        """Every IRI the static graph names (to tell an undefined class from a non-class)."""
+        return {t for triple in self._static for t in (triple[0], triple[2]) if isinstance(t, URIRef)}
 
     def world_graph(self) -> Graph:
         """The world's own triples: everything not in the ontology or the ODB."""
@@ -75,8 +103,17 @@ class KnowledgeBase(ObjectAccess):
         return world
 
     def save(self, path: str | Path) -> None:
-        """Write the world as Turtle atomically (temp file + rename): never half-written."""
-        loading.write_atomically(Path(path), self.world_graph().serialize(format="turtle"))
+        """Write the world as Turtle atomically (temp file + rename): never half-written.
+
+        The file is written from the triples, under :data:`SAVED_HEADER`: comments and layout
+        of the file it was read from are not kept. The writer lock (:mod:`care_kb.kb.worldlock`)
+        is held for the write (a command that changes a world holds it from reading on).
+        """
+        from care_kb.kb import worldlock  # worldlock reads loading only; imported when saving
+
+        with worldlock.locked(Path(path)):
+            text = SAVED_HEADER + self.world_graph().serialize(format="turtle")
+            loading.write_atomically(Path(path), text)
 
     # ----------------------------------------------------------------------- events
     def subscribe(self, subscriber: Subscriber) -> None:
@@ -88,10 +125,18 @@ class KnowledgeBase(ObjectAccess):
 
     # ------------------------------------------------------------------ transactions
     @contextlib.contextmanager
-    def transaction(self, validate: bool = True) -> Iterator[Graph]:
+    def transaction(
+        self,
+        validate: bool = True,
+        rules: Callable[[Change], None] | None = None,
+        check: Callable[[Change], None] | None = None,
+    ) -> Iterator[Graph]:
         """Group changes: validated and announced together, or rolled back together.
 
-        Nested transactions join the outermost one.
+        Nested transactions join the outermost one. User-facing entry points (``care-kb
+        update``) add their own checks of the pending change, the graph changed and the read
+        caches dropped: ``rules`` before the shapes, ``check`` after them (it may read poses);
+        what either raises rolls the change back.
         """
         if self._depth:
             self._depth += 1
@@ -105,7 +150,13 @@ class KnowledgeBase(ObjectAccess):
         try:
             yield self.graph
             change = Change.from_log(self._store.log)
+            if change and (rules is not None or check is not None):
+                self._invalidate_caches(None)
+            if rules is not None and change:
+                rules(change)
             self._check_change(change, validate)
+            if check is not None and change:
+                check(change)
         except BaseException:
             self._rollback(self._store.log)
             raise
@@ -132,8 +183,8 @@ class KnowledgeBase(ObjectAccess):
             s, p, o = touched_static[0]
             raise UserError(
                 f"the change removes {len(touched_static)} ontology/ODB triple(s), e.g. "
-                f"({s.n3()} {p.n3()} {o.n3()}); world changes may add or override class data "
-                "but not remove it: edit the class file instead"
+                f"({s.n3()} {p.n3()} {o.n3()}); the ontology and the object database are read-only "
+                "to worlds and updates: edit the class file instead"
             )
         if validate and change:
             # the graph conformed before: only what reads a changed predicate can fail now
@@ -147,6 +198,8 @@ class KnowledgeBase(ObjectAccess):
         focus: set[URIRef] = set()
         for node in change.subjects | {t[2] for t in change.added | change.removed}:
             focus.update(self._owners(node, change))
+        if any(p == RDF.type for _, p, _ in change.added | change.removed):
+            focus.update(fastshacl.target_nodes())  # e.g. "exactly one manipulator"
         return sorted(focus)
 
     def _owners(self, node: Any, change: Change, depth: int = 0) -> set[URIRef]:
@@ -168,7 +221,7 @@ class KnowledgeBase(ObjectAccess):
 
     def check_world(self) -> None:
         """Validate every world instance (on load). The shipped ODB is checked by its tests."""
-        focus = [WORLD[name] for name in self.instances()]
+        focus = [WORLD[name] for name in self.instances()] + sorted(fastshacl.target_nodes())
         violations = self._validator.validate(self.graph, focus)
         if violations:
             where = f" in {self.source}" if self.source else ""
@@ -197,15 +250,29 @@ class KnowledgeBase(ObjectAccess):
             self._prepared[sparql] = prepared
         return self.graph.query(prepared, initBindings=dict(bindings or {}))
 
-    def update(self, sparql: str, bindings: Mapping[str, Any] | None = None) -> Change:
-        """Run a SPARQL UPDATE as one validated transaction; return what it changed."""
-        prepared = self._prepared_updates.get(sparql)
-        if prepared is None:
-            try:
-                prepared = prepareUpdate(sparql, initNs=dict(PREFIXES))
-            except Exception as exc:
-                raise UserError(f"SPARQL syntax error: {_one_line(exc)}") from exc
-            self._prepared_updates[sparql] = prepared
+    def update(
+        self,
+        sparql: str | Update,
+        bindings: Mapping[str, Any] | None = None,
+        rules: Callable[[Change], None] | None = None,
+        check: Callable[[Change], None] | None = None,
+    ) -> Change:
+        """Run a SPARQL UPDATE as one validated transaction; return what it changed.
+
+        This is the trusted, program-facing update (any triple, e.g. a class's prior in a
+        test); user text goes through :func:`care_kb.kb.user_update.run_update`, which refuses
+        what could harm the KB and passes ``rules`` and ``check`` (see :meth:`transaction`). ``sparql`` may be
+        an update prepared already."""
+        if isinstance(sparql, str):
+            prepared = self._prepared_updates.get(sparql)
+            if prepared is None:
+                try:
+                    prepared = prepareUpdate(sparql, initNs=dict(PREFIXES))
+                except Exception as exc:
+                    raise UserError(f"SPARQL syntax error: {_one_line(exc)}") from exc
+                self._prepared_updates[sparql] = prepared
+        else:
+            prepared = sparql
         captured: list[Change] = []
 
         def capture(change: Change) -> None:
@@ -213,7 +280,7 @@ class KnowledgeBase(ObjectAccess):
 
         self._subscribers.insert(0, capture)
         try:
-            with self.transaction():
+            with self.transaction(rules=rules, check=check):
                 self.graph.update(prepared, initBindings=dict(bindings or {}))
         finally:
             self._subscribers.remove(capture)

@@ -1,9 +1,11 @@
 """``care-kb query`` (SPARQL SELECT / ASK / CONSTRUCT) and ``care-kb update`` (SPARQL UPDATE).
 
 Both run on the whole graph (ontology + ODB + world) with the prefixes ``care:``, ``world:``,
-``rdf:``, ``rdfs:``, ``owl:``, ``xsd:`` (and ``sh:``) pre-bound. An update is one validated
-transaction: a change that violates the shapes is rolled back, and the world file is written
-(atomically) only when the update succeeded and changed something.
+``rdf:``, ``rdfs:``, ``owl:``, ``xsd:`` (and ``sh:``) pre-bound, and reach nothing else (no LOAD,
+SERVICE, FROM, named graphs: :mod:`care_kb.kb.sparql_guard`). An update is one transaction held
+to the rules of a world (:mod:`care_kb.kb.user_sparql`): a change that violates the shapes,
+changes the ontology or the ODB, or breaks the geometry is rolled back, and the world file is
+written (atomically, under the writer lock) only when the update succeeded and changed something.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from rdflib.query import ResultRow
 from care_kb.cli.common import print_json
 from care_kb.cli.worldopt import add_world, open_world, read_text_arg
 from care_kb.errors import UserError
-from care_kb.kb import PREFIXES
+from care_kb.kb import PREFIXES, user_sparql
 from care_kb.kb.editing import short
 
 
@@ -105,7 +107,7 @@ def run_query(args: argparse.Namespace) -> int:
     fmt = "json" if args.json else (args.format or "table")
     world = open_world(args)
     try:
-        result = world.kb.query(text)
+        result = user_sparql.run_query(world.kb, text)
     except UserError as exc:
         if _is_update(text):
             raise UserError(
@@ -169,13 +171,15 @@ def run_update(args: argparse.Namespace) -> int:
     text = read_text_arg(args.sparql, args.file, "SPARQL update")
     world = open_world(args, writes=True, command="update")
     try:
-        change = world.kb.update(text)
+        change = user_sparql.run_update(world.kb, text)
+        if change:
+            world.save()
     except UserError as exc:
         if "SPARQL syntax error" in str(exc) and _is_query(text):
             raise UserError("this is a SPARQL query, not an update; run it with `care-kb query`") from exc
         raise
-    if change:
-        world.save()
+    finally:
+        world.close()
     added = sorted(_triple_text(t) for t in change.added)
     removed = sorted(_triple_text(t) for t in change.removed)
     if args.json:

@@ -10,6 +10,8 @@ import os
 import stat
 import subprocess
 import sys
+import threading
+import time
 import urllib.request
 from pathlib import Path
 
@@ -88,6 +90,7 @@ def test_no_message_quotes_a_file_that_is_not_a_world(world: Path, tmp_path: Pat
     err = refused(capsys, secret, "update", "--world", str(secret), "INSERT DATA { world:a a care:Water }")
     assert "secret" not in err and "root" not in err.replace(str(secret), "")
     assert secret.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["passwd", "world.ttl"]  # nothing beside it
 
 
 def test_rdflib_never_loads_from_graphs() -> None:
@@ -135,17 +138,40 @@ def test_a_writer_waits_for_the_lock_then_says_who_holds_it(
     world: Path, capsys, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("CARE_KB_LOCK_TIMEOUT", "0.3")
-    fd = os.open(worldlock.lock_path(world), os.O_RDWR | os.O_CREAT)
+    fd = os.open(world, os.O_RDONLY)
     fcntl.flock(fd, fcntl.LOCK_EX)  # another writer (another open file: flock excludes it)
     try:
         err = refused(capsys, world, "objects", "add", "tea", "--class", "Water", "--world", str(world))
         assert "is being changed by another care-kb command" in one_line(err) and "waited 0.3 s" in err
+        assert sorted(p.name for p in world.parent.iterdir() if p.name.startswith(".")) == []
         err = update(capsys, world, "INSERT DATA { world:tea a care:Water }")
         assert "being changed by another care-kb command" in err
     finally:
         os.close(fd)
     code, _, err = run(capsys, "objects", "add", "tea", "--class", "Water", "--world", str(world))
     assert code == 0, err
+
+
+def test_a_waiter_on_a_replaced_file_locks_the_new_one(world: Path) -> None:
+    """A writer's rename gives the world a new inode; a waiter that had opened the old one must
+    not go ahead on it (two writers at once) but lock the file as it is now."""
+    holder = os.open(world, os.O_RDONLY)
+    fcntl.flock(holder, fcntl.LOCK_EX)
+    done = threading.Event()
+    waiter = threading.Thread(target=lambda: (worldlock.acquire(world), done.set()))
+    waiter.start()
+    time.sleep(0.2)  # let it open the old file and wait (if it has not, it opens the new one)
+    assert not done.is_set()
+    new = world.with_name("new.ttl")
+    new.write_bytes(world.read_bytes())
+    os.replace(new, world)  # the holder's save
+    os.close(holder)  # the holder's release
+    waiter.join(timeout=30)
+    assert done.is_set()
+    fd, _ = worldlock._held[world.resolve()]
+    assert os.fstat(fd).st_ino == os.stat(world).st_ino
+    worldlock.release(world)
+    assert world.resolve() not in worldlock._held
 
 
 # ---------------------------------------------------- 3. the ODB is read-only to worlds
@@ -300,6 +326,13 @@ def test_world_and_class_files_have_a_size_limit(
 def test_every_sparql_update_form_is_one_line(world: Path, capsys, text: str) -> None:
     err = one_line(update(capsys, world, text))
     assert "is refused" in err or "not supported" in err, err
+
+
+def test_an_evaluation_error_is_one_line(world: Path, capsys) -> None:
+    err = refused(capsys, world, "query", "--world", str(world), 'SELECT (REGEX("a", "[") AS ?x) WHERE {}')
+    assert "the SPARQL query failed: unterminated character set" in one_line(err)
+    err = update(capsys, world, 'INSERT { world:cup_empty rdfs:label ?x } WHERE { BIND (REGEX("a", "[") AS ?x) }')
+    assert "the SPARQL update failed" in one_line(err) and "nothing was changed" in err
 
 
 # -------------------------------------------------------------- 5. mode, temps, comments

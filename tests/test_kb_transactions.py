@@ -138,7 +138,7 @@ def test_atomic_write_keeps_the_old_file_when_serialisation_fails(
     with pytest.raises(RuntimeError, match="exploded"):
         kb.save(path)
     assert path.read_bytes() == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".w.ttl.lock", "w.ttl"]  # no temp file left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w.ttl"]
 
 
 def test_atomic_write_keeps_the_old_file_when_the_write_fails(

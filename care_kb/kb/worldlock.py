@@ -2,12 +2,17 @@
 
 Two ``care-kb objects add`` on one world would otherwise each read the file, each add their
 object and each save: the second save drops the first one's object (a lost update). A command
-that changes a world takes an exclusive ``fcntl.flock`` on a sidecar file ``.NAME.lock`` beside
-the world *before* it reads the world, and gives it up after the atomic replace (or when the
-process ends, which frees the lock whatever killed it). A second writer waits for it, at most
-:func:`timeout` seconds (``CARE_KB_LOCK_TIMEOUT``, default 10), then stops with one line that
-says who holds what. Readers take no lock: a save is an atomic rename, so they see the old file
-or the new one.
+that changes a world takes an exclusive ``fcntl.flock`` on the world file itself *before* it
+reads it, and gives it up after the atomic replace (or when the process ends, which frees the
+lock whatever killed it). A second writer waits for it, at most :func:`timeout` seconds
+(``CARE_KB_LOCK_TIMEOUT``, default 10), then stops with one line. Readers take no lock: a save
+is an atomic rename, so they see the old file or the new one.
+
+The lock is on the file, not on a sidecar ``.lock`` file, so that a command pointed at a file
+that is no world creates nothing beside it. A rename replaces the file's inode, so a waiter
+that had opened the old one checks, once it holds the lock, that its inode is still the
+file's, and otherwise opens the new one and waits again. A file that does not exist yet (``world
+new``) needs no lock: it is created by one rename.
 
 Holding the lock also means that no other writer is between its temp file and its rename, so
 temp files of ``write_atomically`` found then are a dead writer's, and are removed.
@@ -42,39 +47,49 @@ def timeout() -> float:
     return max(0.0, value)
 
 
-def lock_path(world: Path) -> Path:
-    world = world.resolve()
-    return world.with_name(f".{world.name}.lock")
-
-
 def acquire(world: Path) -> None:
-    """Take the world's writer lock (waiting up to :func:`timeout` s); then clean stale temps."""
+    """Take the world's writer lock (waiting up to :func:`timeout` s); then clean stale temps.
+
+    No lock (and nothing to clean) when the file does not exist."""
     key = world.resolve()
     if key in _held:
         fd, depth = _held[key]
         _held[key] = (fd, depth + 1)
         return
-    path = lock_path(key)
-    try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-    except OSError as exc:
-        raise UserError(f"cannot lock {world} for writing ({path}: {exc.strerror})") from exc
     limit = timeout()
     deadline = time.monotonic() + limit
     while True:
         try:
+            fd = os.open(key, os.O_RDONLY)
+        except FileNotFoundError:
+            return
+        except OSError as exc:
+            raise UserError(f"cannot lock {world} for writing: {exc.strerror}") from exc
+        try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            break
         except BlockingIOError:
+            os.close(fd)
             if time.monotonic() >= deadline:
-                os.close(fd)
                 raise UserError(
-                    f"{world} is being changed by another care-kb command (it holds {path.name}); "
+                    f"{world} is being changed by another care-kb command (it holds the file's lock); "
                     f"waited {limit:g} s: try again when it has finished"
                 ) from None
             time.sleep(_POLL_S)
+            continue
+        if _same_file(fd, key):
+            break
+        os.close(fd)  # replaced while we waited: lock the file as it is now
     _held[key] = (fd, 1)
     _remove_stale_temps(key)
+
+
+def _same_file(fd: int, path: Path) -> bool:
+    try:
+        now = os.stat(path)
+    except FileNotFoundError:
+        return False
+    held = os.fstat(fd)
+    return (held.st_dev, held.st_ino) == (now.st_dev, now.st_ino)
 
 
 def release(world: Path) -> None:

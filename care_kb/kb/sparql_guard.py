@@ -11,13 +11,15 @@ keep it out:
   refused with one line each — the KB is one graph, the world;
 * rdflib's own switch ``SPARQL_LOAD_GRAPHS`` is off (FROM would not fetch even if it got
   through), and while user SPARQL runs (:func:`sealed`) a Python audit hook — the mechanism
-  rdflib's security notes recommend — refuses opening URLs, sockets and any non-code file.
+  rdflib's security notes recommend — refuses opening URLs, sockets and any file outside the
+  Python installation (where a lazy import may read code).
 """
 
 from __future__ import annotations
 
 import contextlib
 import contextvars
+import os
 import sys
 from collections.abc import Iterator, Mapping
 from typing import Any
@@ -114,8 +116,16 @@ def _refuse_in(node: Any) -> None:
 # --------------------------------------------------------------------- the audit hook
 _SEALED: contextvars.ContextVar[bool] = contextvars.ContextVar("care_kb_sparql_sealed", default=False)
 _NETWORK_EVENTS = frozenset({"urllib.Request", "socket.connect", "socket.getaddrinfo", "socket.bind"})
-_CODE_SUFFIXES = (".py", ".pyc", ".so")
 _hooked = False
+
+
+def _installation() -> tuple[str, ...]:
+    """Where Python and the venv live: a lazy import or plugin lookup may read code and
+    package metadata there while user SPARQL runs; nothing there is the user's."""
+    return tuple(sorted({os.path.realpath(p) + os.sep for p in (sys.prefix, sys.base_prefix)}))
+
+
+_INSTALLATION = _installation()
 
 
 def _audit(event: str, args: tuple[Any, ...]) -> None:
@@ -124,8 +134,8 @@ def _audit(event: str, args: tuple[Any, ...]) -> None:
     if event in _NETWORK_EVENTS:
         raise PermissionError(f"user SPARQL may not reach the network ({event})")
     if event == "open" and args and isinstance(args[0], str | bytes):
-        name = args[0].decode() if isinstance(args[0], bytes) else args[0]
-        if not name.endswith(_CODE_SUFFIXES):  # a lazy import may still load code
+        name = os.fsdecode(args[0])
+        if not os.path.realpath(name).startswith(_INSTALLATION):
             raise PermissionError("user SPARQL may not open files")
 
 

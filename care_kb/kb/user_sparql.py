@@ -19,12 +19,14 @@ in a test) and costs nothing of this.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from typing import Any
 
 from rdflib import RDF, URIRef
 from rdflib.query import Result
 
-from care_kb.errors import ValidationError
+from care_kb.errors import UserError, ValidationError
 from care_kb.kb import editing, sparql_guard, world_rules
 from care_kb.kb.events import Change
 from care_kb.kb.knowledge_base import KnowledgeBase
@@ -34,13 +36,26 @@ from care_kb.kb.namespaces import PREFIXES, WORLD
 def run_query(kb: KnowledgeBase, text: str) -> Result:
     """A user's SELECT / ASK / CONSTRUCT / DESCRIBE on the whole graph, sealed off the outside."""
     prepared = sparql_guard.prepare_query(text, PREFIXES)
-    with sparql_guard.sealed():
+    with sparql_guard.sealed(), _one_line_errors("query"):
         result = kb.graph.query(prepared)
         if result.type == "SELECT":  # rdflib evaluates lazily: run it while sealed
             result.bindings = list(result.bindings)
         elif result.type in ("CONSTRUCT", "DESCRIBE") and result.graph is not None:
             len(result.graph)
     return result
+
+
+@contextlib.contextmanager
+def _one_line_errors(what: str) -> Iterator[None]:
+    """rdflib's evaluation errors (a type error in a FILTER, an unsupported form) as one line."""
+    try:
+        yield
+    except UserError:
+        raise
+    except Exception as exc:
+        detail = " ".join(str(exc).split()) or type(exc).__name__
+        tail = "; nothing was changed" if what == "update" else ""
+        raise UserError(f"the SPARQL {what} failed: {detail[:300]}{tail}") from exc
 
 
 def run_update(kb: KnowledgeBase, text: str) -> Change:
@@ -81,7 +96,7 @@ def run_update(kb: KnowledgeBase, text: str) -> Change:
                 broken,
             )
 
-    with sparql_guard.sealed():
+    with sparql_guard.sealed(), _one_line_errors("update"):
         return kb.update(prepared, rules=rules, check=check)
 
 

@@ -19,7 +19,7 @@ from rdflib.plugins.sparql.sparql import Update
 from rdflib.query import Result
 
 from care_kb.errors import UserError, ValidationError
-from care_kb.kb import fastshacl, loading, world_rules
+from care_kb.kb import fastshacl, loading, world_rules, worldlock
 from care_kb.kb.events import Change, Subscriber
 from care_kb.kb.namespaces import PREFIXES, WORLD
 from care_kb.kb.objects import ObjectAccess
@@ -109,8 +109,6 @@ class KnowledgeBase(ObjectAccess):
         of the file it was read from are not kept. The writer lock (:mod:`care_kb.kb.worldlock`)
         is held for the write (a command that changes a world holds it from reading on).
         """
-        from care_kb.kb import worldlock  # worldlock reads loading only; imported when saving
-
         with worldlock.locked(Path(path)):
             text = SAVED_HEADER + self.world_graph().serialize(format="turtle")
             loading.write_atomically(Path(path), text)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Collection, Iterable, Mapping
+from decimal import Decimal
 from typing import Any
 
 from rdflib import OWL, RDF, RDFS, XSD, BNode, Literal, URIRef
@@ -34,6 +35,7 @@ _COORDINATES = frozenset({CARE.x, CARE.y, CARE.z})
 _SCHEMA = (str(RDFS), str(OWL), str(SH))
 _ANNOTATIONS = frozenset({RDFS.label, RDFS.comment})
 _PLAIN = frozenset({XSD.integer, XSD.decimal, XSD.boolean})
+_NUMERIC = frozenset({XSD.integer, XSD.decimal, XSD.double, XSD.float, XSD.int, XSD.long})
 _NUMBER = re.compile(r"[+-]?\d*\.?\d+|true|false")
 
 
@@ -53,39 +55,53 @@ def triple_text(triple: Triple, names: NamespaceManager | None = None) -> str:
 def triple_problems(triples: Iterable[Triple], names: NamespaceManager | None = None) -> list[str]:
     """Problems of single triples: whose they are, schema predicates, numbers."""
     problems: list[str] = []
+    valid: dict[Any, bool] = {}  # subject -> a world instance with a valid name (checked once)
     for triple in triples:
         s, p, o = triple
-        text = triple_text(triple, names)
-        if isinstance(s, URIRef) and not str(s).startswith(str(WORLD)):
+        ok = valid.get(s)
+        if ok is None:
+            ok = valid[s] = _subject_problem(s, names) is None
+        if not ok:
+            problems.append(f"{triple_text(triple, names)}: {_subject_problem(s, names)}")
+            continue
+        if p not in _ANNOTATIONS and str(p).startswith(_SCHEMA):
             problems.append(
-                f"{text}: a world states facts about its own instances (world:NAME), not about "
-                f"{s.n3(names) if names else s.n3()}: the ontology, the object database and the "
-                "shapes are read-only to worlds and updates (change a class in its class file)"
+                f"{triple_text(triple, names)}: a world may not state schema "
+                f"({p.n3(names) if names else p.n3()}): classes, properties and shapes belong to "
+                "the ontology and the object database"
             )
             continue
-        if isinstance(s, URIRef) and not is_valid_name(local_name(s)):
-            problems.append(
-                f"{text}: {local_name(s)[:40]!r} is not a valid instance name (a letter or _, then "
-                "letters, digits, _ or -, at most 64 characters)"
-            )
-            continue
-        if str(p).startswith(_SCHEMA) and p not in _ANNOTATIONS:
-            problems.append(
-                f"{text}: a world may not state schema ({p.n3(names) if names else p.n3()}): "
-                "classes, properties and shapes belong to the ontology and the object database"
-            )
-            continue
-        if isinstance(o, Literal) and isinstance(o.toPython(), float | int) and not isinstance(
-            o.toPython(), bool
-        ):
-            value = float(o.toPython())
-            if not math.isfinite(value):
-                problems.append(f"{text}: {o} is not a finite number")
-            elif p in _COORDINATES and abs(value) > MAX_COORDINATE:
+        if isinstance(o, Literal) and o.datatype in _NUMERIC:
+            value = o.value
+            if not isinstance(value, int | float | Decimal) or isinstance(value, bool):
+                continue  # ill-typed: the shapes say what the property expects
+            number = float(value)
+            if not math.isfinite(number):
+                problems.append(f"{triple_text(triple, names)}: {o} is not a finite number")
+            elif p in _COORDINATES and abs(number) > MAX_COORDINATE:
                 problems.append(
-                    f"{text}: a pose coordinate is at most {MAX_COORDINATE:g} m from the origin"
+                    f"{triple_text(triple, names)}: a pose coordinate is at most "
+                    f"{MAX_COORDINATE:g} m from the origin"
                 )
     return problems
+
+
+def _subject_problem(s: Any, names: NamespaceManager | None) -> str | None:
+    """Why a world may not state facts about ``s`` (None: it may: a blank node, a world name)."""
+    if not isinstance(s, URIRef):
+        return None
+    if not str(s).startswith(str(WORLD)):
+        return (
+            f"a world states facts about its own instances (world:NAME), not about "
+            f"{s.n3(names) if names else s.n3()}: the ontology, the object database and the shapes "
+            "are read-only to worlds and updates (change a class in its class file)"
+        )
+    if not is_valid_name(local_name(s)):
+        return (
+            f"{local_name(s)[:40]!r} is not a valid instance name (a letter or _, then letters, "
+            "digits, _ or -, at most 64 characters)"
+        )
+    return None
 
 
 def class_problems(

@@ -30,10 +30,10 @@ def user_classes_dir() -> Path:
 
 
 #: The largest world or class file read (bytes), refused before it is parsed: the shipped
-#: scenes are about 1.5 kB; the 10,000-object world of ``benchmarks/kb.py`` saves to ~5 MB.
+#: scenes are about 1.5 kB; the 10,000-object world of ``benchmarks/kb.py`` saves to 3.6 MB.
 MAX_FILE_BYTES = 10_000_000
 #: The most triples a world or class file may hold (checked after parsing, before any use):
-#: that 10,000-object world has 138,426 with the static graph.
+#: that 10,000-object world file has 136,891.
 MAX_FILE_TRIPLES = 150_000
 
 

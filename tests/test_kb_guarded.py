@@ -331,7 +331,8 @@ def test_every_sparql_update_form_is_one_line(world: Path, capsys, text: str) ->
 def test_an_evaluation_error_is_one_line(world: Path, capsys) -> None:
     err = refused(capsys, world, "query", "--world", str(world), 'SELECT (REGEX("a", "[") AS ?x) WHERE {}')
     assert "the SPARQL query failed: unterminated character set" in one_line(err)
-    err = update(capsys, world, 'INSERT { world:cup_empty rdfs:label ?x } WHERE { BIND (REGEX("a", "[") AS ?x) }')
+    bad = 'INSERT { world:cup_empty rdfs:label ?x } WHERE { BIND (REGEX("a", "[") AS ?x) }'
+    err = update(capsys, world, bad)
     assert "the SPARQL update failed" in one_line(err) and "nothing was changed" in err
 
 

@@ -154,7 +154,7 @@ def test_atomic_write_keeps_the_old_file_when_the_write_fails(
     with pytest.raises(OSError, match="disk full"):
         loading.write_atomically(path, "new\n")
     assert path.read_text() == "old\n"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["w.ttl"]  # no temp file left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w.ttl"]
 
 
 def test_removing_class_data_is_refused(kb: KnowledgeBase) -> None:

@@ -12,6 +12,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from care_kb import __version__
 from care_kb.errors import UserError
 
 # Group modules, in the order their commands appear in ``care-kb --help``.
@@ -29,6 +30,8 @@ GROUPS = (
     "sim",
     "eval",
     "study",
+    "teleop",
+    "replay",
 )
 
 
@@ -37,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="care-kb",
         description="CARE-KB: knowledge base, planning and shared-autonomy teleoperation.",
     )
+    parser.add_argument("--version", action="version", version=f"care-kb {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for group in GROUPS:

@@ -175,6 +175,8 @@ class InputDevice(ABC):
     """
 
     name: str = "device"
+    observes: bool = True
+    """Whether the loop hands it an observation each step (a simulated person needs one)."""
 
     def __init__(
         self,
@@ -232,6 +234,11 @@ class InputDevice(ABC):
     def finished(self) -> bool:
         """True when the device has nothing more to give (a replay at its end, a scripted
         operator past its last sub-goal, a keyboard user who pressed quit)."""
+        return False
+
+    @property
+    def stopped_by_user(self) -> bool:
+        """True when ``finished`` because the person asked to stop (the keyboard's ``q``)."""
         return False
 
     def close(self) -> None:

@@ -222,6 +222,10 @@ class KeyboardDevice(InputDevice):
     def finished(self) -> bool:
         return self._quit
 
+    @property
+    def stopped_by_user(self) -> bool:
+        return self._quit
+
     def close(self) -> None:
         self._restore()
         atexit.unregister(self._restore)

@@ -5,8 +5,9 @@ step ``k`` is due at ``start + k / rate`` seconds of wall time, and the loop sle
 A step that takes longer than its period (``1 / rate``) is an **overrun**; a paced loop
 that finds the next step already due goes on at once, and when it has fallen more than
 :data:`MAX_LAG_PERIODS` periods behind it re-anchors the schedule rather than racing to
-catch up (simulated time then lags the wall clock, which the real-time factor shows). Scripted and replay runs are not paced: they run as fast as the
-machine can (the study's trials), unless ``--realtime`` asks for the wall clock.
+catch up (simulated time then lags the wall clock, which the real-time factor shows).
+Scripted and replay runs are not paced: they run as fast as the machine can (the study's
+trials), unless ``--realtime`` asks for the wall clock.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Where the shipped data directories are, in a checkout and in an installed wheel.
 
 In a checkout (and an editable install) the data lives at the top of the repository, as
-DESIGN.md lays it out; a non-editable wheel carries copies under ``care_kb/data/``.
+docs/architecture.md lays it out; a non-editable wheel carries copies under ``care_kb/data/``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Pick geometry (thesis 4.5.1 with the ERRATA for (18)–(30)) on hand-checked cases."""
+"""Pick geometry (thesis 4.5.1, (18)–(30) corrected: docs/thesis-corrections.md) on hand-checked cases."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Pouring geometry (thesis 4.5.2, ERRATA for (38)–(41)) on hand-checked cases."""
+"""Pouring geometry (thesis 4.5.2, (38)–(41) corrected, docs/thesis-corrections.md) on hand-checked cases."""
 
 import math
 

@@ -113,7 +113,7 @@ def test_rodrigues_about_z_maps_x_to_y():
 
 
 def test_rodrigues_erratum_entry_2_3():
-    # ERRATA (38): entry (2,3) is y·z·(1−cθ) − x·sθ; the thesis prints y·z·(1−cθ) − z·sθ.
+    # docs/thesis-corrections.md, (38): entry (2,3) is y·z·(1−cθ) − x·sθ; the thesis prints y·z·(1−cθ) − z·sθ.
     # About x by 90° (x=1, y=z=0, c=0, s=1): corrected = 0 − 1 = −1 (= Rx(90°)[1,2] = −sin),
     # printed = 0 − 0 = 0.
     R = rodrigues([1, 0, 0], math.pi / 2)

@@ -1,4 +1,4 @@
-"""Input devices behind one interface (DESIGN.md: the ``devices`` layer).
+"""Input devices behind one interface (docs/architecture.md: the ``devices`` layer).
 
 Every device is an ``InputDevice``: ``read(now) -> Twist | None`` (a world-frame velocity
 ``[vx, vy, vz, wx, wy, wz]`` in m/s and rad/s, or None when there is no new command),

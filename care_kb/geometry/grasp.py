@@ -117,7 +117,7 @@ def symmetric_grasp(
     ee_pose: npt.ArrayLike,
     axis_local: npt.ArrayLike = (0.0, 0.0, 1.0),
 ) -> Array:
-    """World grasp frame for an object symmetric about ``axis_local`` — ERRATA for (18)–(21).
+    """World grasp frame for an object symmetric about ``axis_local`` — (18)–(21) corrected.
 
     The predefined grasp ``g = f·grasp_rel`` is rotated about the symmetry axis (the line
     through the object origin ``o`` along ``R_f·axis_local``) by the signed azimuth
@@ -137,7 +137,7 @@ def interpolated_grasp_point(
     ee_pos: npt.ArrayLike,
     axis: npt.ArrayLike = (0.0, 0.0, 1.0),
 ) -> Array:
-    """The interpolated grasp point of a symmetric object — ERRATA for (22)–(27).
+    """The interpolated grasp point of a symmetric object — (22)–(27) corrected.
 
     ``p(g'') = o + h·â + d_gf · (e−o)_⊥ / ‖(e−o)_⊥‖``: on the line from the object towards the
     hand, at the grasp's distance ``d_gf = ‖(g−o)_⊥‖`` from the axis and at the grasp's height
@@ -178,7 +178,7 @@ def fixture_step(
     commanded_displacement: npt.ArrayLike,
     approach: npt.ArrayLike | None = None,
 ) -> Array:
-    """One step of the virtual fixture on the line to ``target`` — ERRATA for (28)–(30).
+    """One step of the virtual fixture on the line to ``target`` — (28)–(30) corrected.
 
     With ``û`` the unit direction from ``current`` to ``target`` and ``d`` the commanded
     displacement: if ``d·û ≥ 0`` the new position is ``p + min(d·û, ‖target − p‖)·û`` (the

@@ -86,7 +86,7 @@ def pour_phase1(
     """Phase 1 of pouring: tilt the bottle by ``theta`` about its frame (its base), (35)–(39).
 
     The axis is `pour_axis` ``(f_b, f_c, t_c)``, a world line through the bottle frame origin;
-    ERRATA for (39): ``f'_b = Trans(p)·Rot(r̂, θ)·Trans(−p)·f_b`` with ``p = p(f_b)``. When the
+    (39) corrected: ``f'_b = Trans(p)·Rot(r̂, θ)·Trans(−p)·f_b`` with ``p = p(f_b)``. When the
     axis is degenerate the bottle's current tilt axis ``up × z_b`` is the fallback (so a
     sequence of steps keeps tilting about the same line).
     """
@@ -106,7 +106,7 @@ def pour_phase2(
 
     ``t_b = f_b·t̄_b`` (``bottle_tool_rel`` = ``t̄_b``, the toolframe in the bottle frame); the
     axis ``r̂'`` is `pour_axis` ``(t_b, f_c, t_c)`` (⟂ the plane of ``t_b, f_c, t_c``);
-    ``t'_b`` is ``t_b`` rotated about the world line through ``p(t_b)`` (ERRATA for (40)), and
+    ``t'_b`` is ``t_b`` rotated about the world line through ``p(t_b)`` ((40) corrected), and
     the new bottle frame is ``f'_b = t'_b · t̄_b⁻¹`` (41). Fallback as in `pour_phase1`.
     """
     F = pose(bottle_pose, "bottle_pose")

@@ -71,7 +71,7 @@ def signed_distance_to_plane(
 def project_point_on_plane(
     t: npt.ArrayLike, plane_point: npt.ArrayLike, normal: npt.ArrayLike
 ) -> Array:
-    """``t' = t − ((t − p1)·n̂)·n̂`` — thesis (45) corrected per ERRATA (the printed
+    """``t' = t − ((t − p1)·n̂)·n̂`` — thesis (45) corrected (docs/thesis-corrections.md; the printed
     ``t − (t − p1·n)·n`` misplaces the parenthesis and uses an unnormalised ``n``)."""
     n = unit(normal, "normal")
     q = point(t, "t")

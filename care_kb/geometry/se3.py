@@ -1,6 +1,6 @@
 """SE(3) basics: poses as 4×4 homogeneous matrices, quaternions ``[x, y, z, w]``.
 
-Conventions (DESIGN.md): metres, radians; a pose ``T`` maps points of its frame into the
+Conventions (docs/architecture.md): metres, radians; a pose ``T`` maps points of its frame into the
 world, ``x_world = T · x_local``; ``T[:3, :3]`` is the rotation, ``T[:3, 3]`` the position.
 """
 
@@ -252,7 +252,7 @@ _EYE3.flags.writeable = _FLIP_Z.flags.writeable = False
 
 
 def rodrigues(axis: npt.ArrayLike, theta: float) -> Array:
-    """3×3 rotation about ``axis`` by ``theta`` — thesis (38), corrected per ERRATA.
+    """3×3 rotation about ``axis`` by ``theta`` — thesis (38), corrected (docs/thesis-corrections.md).
 
     The axis is normalised first, and entry (2,3) is ``y·z·(1−cθ) − x·sθ`` (the thesis
     prints ``− z·sθ``, which is not a rotation). `axis_angle_pose` is the 4×4 form ``m``.
@@ -288,7 +288,7 @@ def rotate_about_line(
 ) -> Array:
     """Rotate pose ``T`` by ``theta`` about the world line through ``point`` along ``axis``.
 
-    ``T' = Trans(p)·Rot(r, θ)·Trans(−p)·T`` — ERRATA for (39)–(41): the thesis' ``T·m(θ, r)``
+    ``T' = Trans(p)·Rot(r, θ)·Trans(−p)·T`` — (39)–(41) corrected: the thesis' ``T·m(θ, r)``
     would rotate about the frame's *local* axes instead of the world line.
     """
     Tm = pose(T, "T")
@@ -324,7 +324,7 @@ def rotation_angle(R_a: npt.ArrayLike, R_b: npt.ArrayLike) -> float:
 def apply_twist(T: npt.ArrayLike, twist: npt.ArrayLike, dt: float) -> Array:
     """Apply a world-frame twist ``[vx, vy, vz, wx, wy, wz]`` for ``dt`` seconds to pose ``T``.
 
-    The commanded frame ``e' = e ⊕ u·dt`` of DESIGN.md: the translation ``v·dt`` is added to
+    The commanded frame ``e' = e ⊕ u·dt`` of docs/architecture.md: the translation ``v·dt`` is added to
     the position, and the rotation ``Rot(ω̂, ‖ω‖·dt)`` is pre-multiplied (world axes) about
     the frame's own origin, so a pure rotation leaves the position unchanged. A zero twist
     returns an exact copy of ``T``.

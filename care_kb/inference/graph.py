@@ -6,7 +6,7 @@ per precondition (intermediate "step" nodes in between). Every edge carries the 
 tables keyed by condition, *enabled* and *disabled* (thesis Snippet 4), so that a fact change
 moves exactly the edges of its two conditions (``(f)`` and ``(not f)``) between the tables.
 
-Shapes (ERRATA 4.4.1; docs/decisions-inference.md):
+Shapes (thesis 4.4.1 as docs/thesis-corrections.md reads it; docs/decisions-inference.md):
 
 * ``p`` preconditions, subject ``s`` ≠ target ``t``: ``s → step → … → step → t``, ``p`` edges,
   ``p − 1`` step nodes (``p = 1``: one edge ``s → t``, like the thesis' ``place``).

@@ -1,4 +1,4 @@
-"""The PyBullet executor (DESIGN.md: sim layer): the KB's world simulated, the robot driven.
+"""The PyBullet executor (docs/architecture.md: sim layer): the KB's world simulated, the robot driven.
 
 Modules, one concept each: :mod:`~care_kb.sim.parts` (what bodies are made of),
 :mod:`~care_kb.sim.bodies` (PyBullet bodies and their frames), :mod:`~care_kb.sim.objects`

@@ -1,4 +1,4 @@
-; CARE action headers (thesis Snippets 1, 3, 6, 7, corrected per ERRATA.md).
+; CARE action headers (thesis Snippets 1, 3, 6, 7, corrected per docs/thesis-corrections.md).
 ; Types mirror the ontology classes marked care:pddlType, predicates the properties marked
 ; care:pddlPredicate (tests/test_domain.py keeps them in sync). `pour-frame-reachable` and
 ; `handle-reachable` are geometric: never stored in the KB, evaluated lazily by a registered

@@ -53,8 +53,9 @@ def target_grasp(
 
     Asymmetric objects: the closest grasp of the set (``closest_grasp``, (14)–(16)). An
     object symmetric about ``axis`` (object frame): every grasp is first turned about the axis
-    towards the hand (``symmetric_grasp``, ERRATA (18)–(21)); its position is then the
-    interpolated grasp point (ERRATA (22)–(27)); the closest of those is taken.
+    towards the hand (``symmetric_grasp``, corrected (18)–(21)); its position is then the
+    interpolated grasp point (corrected (22)–(27), docs/thesis-corrections.md); the closest
+    of those is taken.
     """
     axis = grasps.axis if axis is None else axis
     if axis is None:

@@ -36,7 +36,7 @@ def align_grasp(ctx: ActivityContext, args: Sequence[Any], commanded: Array, cur
 @REGISTRY.geometric("grasp_fixture")
 def grasp_fixture(ctx: ActivityContext, args: Sequence[Any], commanded: Array, current: Array) -> Array:
     """Phase 2: the virtual fixture on the line from the hand to the (interpolated) grasp
-    point, ERRATA (28)–(31): commands towards it projected, no overshoot, commands away pass."""
+    point, (28)–(31) corrected: commands towards it projected, no overshoot, commands away pass."""
     obj, grasps, axis, _ee = args
     assert isinstance(obj, ObjectArg) and isinstance(grasps, GraspSetArg)
     _, G = target_grasp(obj.world(ctx), grasps, current, _axis(axis))

@@ -64,7 +64,7 @@ def _unpack(ctx: ActivityContext, args: Sequence[Any]) -> tuple[ObjectArg, Frame
 
 @REGISTRY.geometric("pour_rotate_frame")
 def pour_rotate_frame(ctx: ActivityContext, args: Sequence[Any], commanded: Array, current: Array) -> Array:
-    """Phase 1: the bottle tilted about its frame, axis ``l1 × l2`` (35)–(39), ERRATA (39)."""
+    """Phase 1: the bottle tilted about its frame, axis ``l1 × l2`` (35)–(39), (39) corrected."""
     src, _tool, F, Fc, Tc = _unpack(ctx, args)
     theta = pour_angle(commanded, current, F, Tc, pour_axis(F, Fc, Tc))
     theta = max(theta, -tilt_angle(F))  # tilting back stops at upright

@@ -100,7 +100,8 @@ def test_the_live_view_draws_the_scene_and_names_the_objects(browser: object) ->
             the_task = task("pour")
             operator = ScriptedOperator(the_task.subgoals(session.world), seed=0)
             run(session, the_task, operator, seconds=4.0, on_step=view.publish)
-            assert view.drawn > 0
+            assert view.sent > 0
+            assert view.first_drawn(timeout=WAIT) is not None  # the view's process drew a frame
             browser.get(view.url)  # type: ignore[attr-defined]
             text = page_text_with(browser, ["bottle", "bowl", "desk", "intention posterior"])
             for word in ("bottle", "bowl", "desk", "intention posterior", "(pick bottle desk robot_arm)",
@@ -110,6 +111,7 @@ def test_the_live_view_draws_the_scene_and_names_the_objects(browser: object) ->
             assert_drawn(canvas_pixels(browser))
         finally:
             view.close()
+        assert view.frames_drawn is not None and 0 < view.frames_drawn <= view.sent
 
 
 def test_a_log_replays_with_play_and_a_time_slider(browser: object, tmp_path: Path) -> None:

@@ -9,7 +9,7 @@ loopback unless told otherwise.
 from .frame import ViewFrame
 from .live import VIEW_RATE, LiveView
 from .replay import ReplayView, load_frames, world_for
-from .scene import SceneView, panel_html
+from .scene import SceneSpec, SceneView, panel_html, scene_spec
 
-__all__ = ["VIEW_RATE", "LiveView", "ReplayView", "SceneView", "ViewFrame", "load_frames", "panel_html",
-           "world_for"]
+__all__ = ["VIEW_RATE", "LiveView", "ReplayView", "SceneSpec", "SceneView", "ViewFrame", "load_frames",
+           "panel_html", "scene_spec", "world_for"]

@@ -20,7 +20,7 @@ from care_kb.kb import KnowledgeBase
 from care_kb.kb.loading import scene_names
 
 from .frame import ViewFrame
-from .scene import SceneView
+from .scene import SceneView, scene_spec
 
 EXPECTED = "expected a line of a teleop --log file (t, q, commanded, executed, …)"
 
@@ -62,7 +62,7 @@ class ReplayView:
                  port: int = 8080, speed: float = 1.0, note: str = "") -> None:
         self.frames = frames
         self.times = [f.t for f in frames]
-        self.scene = SceneView(kb, host=host, port=port, note=note or "replay of a recorded run")
+        self.scene = SceneView(scene_spec(kb), host=host, port=port, note=note or "replay of a recorded run")
         gui = self.scene.server.gui
         end = self.times[-1]
         self.playing = False

@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import html
 import io
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -114,10 +115,49 @@ def panel_html(frame: ViewFrame, objects: list[str], note: str = "") -> str:
     return "".join(parts)
 
 
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One object as the view draws it: its visible parts (in its KB frame) and, for a
+    container with a capacity, the radius and height of its water column."""
+
+    name: str
+    parts: tuple[Part, ...]
+    fill: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """What the view needs of a world, as plain data (it crosses to the view's process)."""
+
+    base: np.ndarray
+    objects: tuple[ObjectSpec, ...]
+
+
+def scene_spec(kb: KnowledgeBase) -> SceneSpec:
+    """The robot's base pose and every simulated object's parts, read from the KB."""
+    manipulator = kb.instances(CARE.Manipulator)[0]
+    objects = []
+    for plan in plan_bodies(kb):
+        for model in plan.objects:
+            parts = grip_parts(plan.spec, model.link) if model.link < 0 else model.grip
+            name = model.name
+            fill = None
+            if kb.is_a(name, CARE.Container) and kb.value(name, CARE.capacity) is not None:
+                fill = (kb.number(name, CARE.radius, 0.04) * 0.85, kb.number(name, CARE.height, 0.1))
+            objects.append(ObjectSpec(name, tuple(p for p in parts if p.visible), fill))
+    objects.sort(key=lambda o: o.name)
+    return SceneSpec(np.array(kb.pose(manipulator), dtype=float), tuple(objects))
+
+
+def _top(parts: tuple[Part, ...]) -> float:
+    """The height of an object's highest part above its frame (where its label goes)."""
+    return max((float(p.pose[2, 3] + p.half_extents()[2]) for p in parts), default=0.0)
+
+
 class SceneView:
     """A viser server showing one world; :meth:`show` draws a :class:`ViewFrame`."""
 
-    def __init__(self, kb: KnowledgeBase, *, host: str = "127.0.0.1", port: int = 8080,
+    def __init__(self, spec: SceneSpec, *, host: str = "127.0.0.1", port: int = 8080,
                  title: str = "CARE-KB", note: str = "") -> None:
         import viser
         from viser.extras import ViserUrdf
@@ -128,8 +168,7 @@ class SceneView:
         self.note = note
         server = self.server
         server.scene.set_up_direction("+z")
-        manipulator = kb.instances(CARE.Manipulator)[0]
-        base = kb.pose(manipulator)
+        base = spec.base
         base_p, base_q = pose_to_xyz_quat(base)
         seat = user_seat(base)  # the browser opens on the scene from behind the person's eyes
         eye, target = np.asarray(seat.eye), np.asarray(seat.target)
@@ -139,26 +178,25 @@ class SceneView:
         if height > 0.01:  # the pedestal the simulator stands the arm on
             server.scene.add_box("/pedestal", color=_rgb(PEDESTAL_RGBA), dimensions=(*PEDESTAL_SIZE, height),
                                  position=(float(base[0, 3]), float(base[1, 3]), height / 2))
-        server.scene.add_frame("/robot", show_axes=False, position=_xyz(base_p),
-                               wxyz=wxyz(base_q))
+        server.scene.add_frame("/robot", show_axes=False, position=_xyz(base_p), wxyz=wxyz(base_q))
         self.robot = ViserUrdf(server, Path(robot_dir()) / URDF_FILE, root_node_name="/robot")
         self._joints = len(self.robot.get_actuated_joint_names())
+        self._q: tuple[float, ...] = ()
         server.scene.add_grid("/floor", width=4.0, height=4.0, cell_size=0.25, position=(0.5, 0.0, 0.0))
-        self.objects: list[str] = []
+        self.objects = [o.name for o in spec.objects]
         self._nodes: dict[str, Any] = {}
         self._fill_nodes: dict[str, Any] = {}
-        for plan in plan_bodies(kb):
-            for model in plan.objects:
-                name = model.name
-                self.objects.append(name)
-                node = server.scene.add_frame(f"/objects/{name}", show_axes=False)
-                self._nodes[name] = node
-                parts = grip_parts(plan.spec, model.link) if model.link < 0 else model.grip
-                for i, part in enumerate(p for p in parts if p.visible):
-                    _add_part(server, f"/objects/{name}/part{i}", part)
-                server.scene.add_label(f"/objects/{name}/label", name, position=(0.0, 0.0, 0.02))
-                self._add_fill(kb, name)
-        self.objects.sort()
+        for obj in spec.objects:
+            self._nodes[obj.name] = server.scene.add_frame(f"/objects/{obj.name}", show_axes=False)
+            for i, part in enumerate(obj.parts):
+                _add_part(server, f"/objects/{obj.name}/part{i}", part)
+            server.scene.add_label(f"/objects/{obj.name}/label", obj.name,
+                                   position=(0.0, 0.0, _top(obj.parts) + 0.02))
+            if obj.fill is not None:  # a unit-height column, scaled to the fill
+                radius, column = obj.fill
+                node = server.scene.add_cylinder(f"/objects/{obj.name}/fill", radius=radius, height=1.0,
+                                                 color=WATER_RGB, opacity=0.8, visible=False)
+                self._fill_nodes[obj.name] = (node, column)
         self._commanded = server.scene.add_frame("/commanded", axes_length=0.06, axes_radius=0.003)
         server.scene.add_icosphere("/commanded/dot", radius=0.012, color=COMMANDED_RGB)
         self._executed = server.scene.add_frame("/executed", axes_length=0.1, axes_radius=0.005)
@@ -166,16 +204,6 @@ class SceneView:
         with server.gui.add_folder(title):
             self.panel = server.gui.add_html("")
         self._last_panel = ""
-
-    def _add_fill(self, kb: KnowledgeBase, name: str) -> None:
-        """A unit-height water column inside a container that the KB gives a capacity."""
-        if not kb.is_a(name, CARE.Container) or kb.value(name, CARE.capacity) is None:
-            return
-        radius = kb.number(name, CARE.radius, 0.04) * 0.85
-        height = kb.number(name, CARE.height, 0.1)
-        node = self.server.scene.add_cylinder(f"/objects/{name}/fill", radius=radius, height=1.0,
-                                              color=WATER_RGB, opacity=0.8, visible=False)
-        self._fill_nodes[name] = (node, height)
 
     @property
     def port(self) -> int:
@@ -192,7 +220,10 @@ class SceneView:
         with self.server.atomic():
             q = list(frame.q[:7]) + [0.0] * max(0, 7 - len(frame.q))
             half = 0.025 if frame.opening is None else frame.opening / 2.0
-            self.robot.update_cfg(np.array((q + [half, half])[: self._joints]))
+            cfg = tuple(q + [half, half])[: self._joints]
+            if cfg != self._q:  # the URDF's forward kinematics is the costliest part of a frame
+                self.robot.update_cfg(np.array(cfg))
+                self._q = cfg
             for name, (p, quat) in frame.objects.items():
                 node = self._nodes.get(name)
                 if node is not None:

@@ -103,3 +103,18 @@ def test_version(capsys) -> None:
         care_kb(["--version"])
     assert exc.value.code == 0
     assert capsys.readouterr().out.strip() == f"care-kb {__version__}"
+
+
+def test_view_and_sound_options_serve_the_view_and_say_when_there_is_no_audio(monkeypatch, capsys) -> None:
+    import socket
+
+    import care_kb.sound as sound
+
+    monkeypatch.setattr(sound, "find_player", lambda: (None, "no audio device: --sound stays silent"))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    assert teleop(["--view", "--view-port", str(port), "--sound", "--seconds", "0.5", "--json"]) == 1
+    err = capsys.readouterr().err
+    assert f"teleop: live view at http://127.0.0.1:{port}/" in err
+    assert err.count("no audio device: --sound stays silent") == 1

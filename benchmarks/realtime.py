@@ -5,10 +5,11 @@
 The simulated person pours in the ``pouring`` scene with the loop paced to the wall clock
 (as with a person's device, or teleop's ``--realtime``) at 100, 250 and 500 Hz, and once at
 100 Hz with the browser view publishing (no browser connected: the view's own cost on the
-loop). Per case: the step's wall time (median, p99, max, the pacer's own measure: the step's
-work, physics included, not the sleep), the overruns (steps longer than their period) and the
-real-time factor (simulated seconds per wall second; 1.0 keeps the clock). Baseline: the same
-run unpaced at 100 Hz, as the study runs, measured in the same process.
+loop; ``view_hz`` is the frames its process drew per wall second). Per case: the step's wall
+time (median, p99, max; the pacer's own measure: the step's work, physics included, not the
+sleep), the overruns (steps longer than their period) and the real-time factor (simulated
+seconds per wall second; 1.0 keeps the clock). Baseline: the same run unpaced at 100 Hz, as
+the study runs, measured in the same process.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def measure(rate: float, seconds: float, paced: bool, view: bool = False) -> dict[str, float]:
+def measure(rate: float, seconds: float, paced: bool, view: bool = False) -> dict[str, float | None]:
     the_task = task("pour")
     with Session.from_scene("pouring", seed=0) as session:
         operator = ScriptedOperator(the_task.subgoals(session.world), seed=0)
@@ -47,7 +48,9 @@ def measure(rate: float, seconds: float, paced: bool, view: bool = False) -> dic
                 live.close()
     timing = summary.timing
     assert timing is not None
-    return {"steps": len(timing.step_ms), "median_ms": round(timing.percentile(50), 3),
+    drawn = live.frames_drawn if live is not None else None
+    return {"view_hz": round(drawn / timing.wall_seconds, 1) if drawn else None,
+            "steps": len(timing.step_ms), "median_ms": round(timing.percentile(50), 3),
             "p99_ms": round(timing.percentile(99), 3), "max_ms": round(max(timing.step_ms), 3),
             "overruns": timing.overruns, "realtime_factor": round(timing.realtime_factor, 3),
             "success": summary.success}

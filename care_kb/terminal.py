@@ -3,8 +3,9 @@
 It is made of fields in order of importance — who drives and whose clock, the time, the
 activity and its phase (shared mode) or what the hand holds (direct mode), then the most
 probable actions with their probabilities — and the least important fields are dropped,
-whole, until the line fits in one column less than the terminal (it never wraps: a wrapped
-``\\r`` line scrolls). The width is read on every redraw, so resizing the window works.
+whole, until the line fits in one column less than the terminal; who drives, the time and
+the activity stay, cut with ``…`` if even they do not fit (it never wraps: a wrapped ``\\r``
+line scrolls). The width is read on every redraw, so resizing the window works.
 """
 
 from __future__ import annotations

@@ -102,7 +102,9 @@ class LiveView:
         now = self._clock()
         if now < self._next:
             return
-        self._next = now + self._period
+        self._next += self._period  # on schedule: 30 Hz on average whatever the step period
+        if self._next < now:
+            self._next = now + self._period
         self._frames.put(ViewFrame.from_step(report, self.session))
         self.sent += 1
 

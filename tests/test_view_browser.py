@@ -84,12 +84,24 @@ def canvas_pixels(driver: object) -> np.ndarray:
     return image[200:, : int(image.shape[1] * 0.65)]
 
 
-def assert_drawn(pixels: np.ndarray) -> None:
-    """Not blank: many colours, and the scene's darker shapes on the light background."""
+def blank(pixels: np.ndarray) -> str:
+    """Why the 3-D view looks blank, or "" when it is drawn: many colours, and the scene's
+    darker shapes on the light background."""
     colours = len(np.unique(pixels.reshape(-1, 3).astype(int), axis=0))
-    assert colours > 200, f"the 3-D view looks blank ({colours} colours)"
+    if colours <= 200:
+        return f"the 3-D view looks blank ({colours} colours)"
     dark = (pixels.mean(axis=2) < 180).mean()
-    assert dark > 0.01, f"almost nothing drawn: {dark:.3%} of the view is darker than the background"
+    if dark <= 0.01:
+        return f"almost nothing drawn: {dark:.3%} of the view is darker than the background"
+    return ""
+
+
+def assert_drawn(driver: object) -> None:
+    """The canvas is drawn (software WebGL on a busy machine may take a while to get there)."""
+    deadline = time.monotonic() + WAIT
+    while (why := blank(canvas_pixels(driver))) and time.monotonic() < deadline:
+        time.sleep(1.0)
+    assert not why, why
 
 
 def test_the_live_view_draws_the_scene_and_names_the_objects(browser: object) -> None:
@@ -107,8 +119,7 @@ def test_the_live_view_draws_the_scene_and_names_the_objects(browser: object) ->
             for word in ("bottle", "bowl", "desk", "intention posterior", "(pick bottle desk robot_arm)",
                          "simulated person"):
                 assert word in text, text
-            time.sleep(2.0)  # the WebGL canvas draws after the panel
-            assert_drawn(canvas_pixels(browser))
+            assert_drawn(browser)
         finally:
             view.close()
         assert view.frames_drawn is not None and 0 < view.frames_drawn <= view.sent
@@ -132,7 +143,6 @@ def test_a_log_replays_with_play_and_a_time_slider(browser: object, tmp_path: Pa
             assert word in text, text
         view.toggle()
         assert view.playing
-        time.sleep(2.0)
-        assert_drawn(canvas_pixels(browser))
+        assert_drawn(browser)
     finally:
         view.close()

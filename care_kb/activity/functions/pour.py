@@ -95,8 +95,9 @@ def _limited(theta: float, tilt: float, most: float) -> float:
 
 @REGISTRY.geometric("pour_rotate_frame")
 def pour_rotate_frame(ctx: ActivityContext, args: Sequence[Any], commanded: Array, current: Array) -> Array:
-    """Phase 1: the bottle tilted about its frame, axis ``l1 × l2`` (35)–(39), ERRATA (39);
-    short of the critical angle (nothing pours before the mouth is over the target)."""
+    """Phase 1: the bottle tilted about its frame, axis ``l1 × l2`` (35)–(39), (39) corrected
+    (docs/thesis-corrections.md); short of the critical angle (nothing pours before the mouth
+    is over the target)."""
     src, _tool, F, Fc, Tc = _unpack(ctx, args)
     theta = pour_angle(commanded, current, F, Tc, pour_axis(F, Fc, Tc))
     liquid = ctx.liquid(src.name)

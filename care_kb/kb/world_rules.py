@@ -9,7 +9,8 @@ and for what ``care-kb update`` adds; each problem is one line naming the triple
   care:radius -0.1`` is refused; a class is changed in its class file);
 * no schema predicates (``rdfs:subClassOf``, ``rdfs:domain``, ``owl:…``, ``sh:…``): a world
   does not declare classes or shapes, not even on its own names;
-* every instance has exactly one class, and it is an object or content class of the ODB: a
+* every instance has exactly one class, and it is an object or content class of the ODB (or
+  the floor, or a spill: :data:`WORLD_STATE_CLASSES`): a
   class that is no longer defined (its class file removed) is named with its objects;
 * numbers are finite, and pose coordinates within :data:`MAX_COORDINATE` metres.
 """
@@ -32,6 +33,9 @@ Triple = tuple[Any, Any, Any]
 #: The largest pose coordinate (m) a world may state: a room, not 1e300.
 MAX_COORDINATE = 1000.0
 _COORDINATES = frozenset({CARE.x, CARE.y, CARE.z})
+WORLD_STATE_CLASSES = frozenset({CARE.Floor, CARE.Spill})
+"""Classes of the world's state that are neither objects nor contents: the room's floor, and
+liquid spilled onto a surface (the simulator's read-back records spills)."""
 _SCHEMA = (str(RDFS), str(OWL), str(SH))
 _ANNOTATIONS = frozenset({RDFS.label, RDFS.comment})
 _PLAIN = frozenset({XSD.integer, XSD.decimal, XSD.boolean})
@@ -125,7 +129,7 @@ def class_problems(
             listed = ", ".join(sorted(c.n3(names) if names else c.n3() for c in classes))
             problems.append(f"world:{name} has {len(classes)} classes ({listed}): an instance has one")
         for cls in classes:
-            if cls in known:
+            if cls in known or cls in WORLD_STATE_CLASSES:
                 continue
             if cls in defined:
                 problems.append(

@@ -13,6 +13,8 @@ second) is timed. Cases:
 * ``added_per_step`` — the two per control step (the facts amortised over the read-back
   period), against the step's whole pipeline (``baseline_median_ms``: the controller's own
   work, measured in the same run; ``speedup`` is then the pipeline's multiple of the added).
+
+All in CPU time of the loop's thread.
 """
 
 from __future__ import annotations
@@ -40,13 +42,18 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
+CLOCK = time.thread_time
+"""CPU time of this thread: preemption on the shared 2-vCPU machine does not inflate it (the
+pipeline's ``pipeline_cpu`` is the same clock)."""
+
+
 def _timed(fn: Callable[..., Any], into: list[float]) -> Callable[..., Any]:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         try:
             return fn(*args, **kwargs)
         finally:
-            into.append((time.perf_counter() - t0) * 1000.0)
+            into.append((CLOCK() - t0) * 1000.0)
     return wrapper
 
 
@@ -64,9 +71,9 @@ def measure(seconds: float, seed: int) -> dict[str, list[float]]:
             step = liquids.step
 
             def timed_step(*args: Any, **kwargs: Any) -> Any:
-                t0 = time.perf_counter()
+                t0 = CLOCK()
                 out = step(*args, **kwargs)
-                ms = (time.perf_counter() - t0) * 1000.0
+                ms = (CLOCK() - t0) * 1000.0
                 liquid.append(ms)
                 if liquids.streams:
                     pouring.append(ms)
@@ -76,7 +83,7 @@ def measure(seconds: float, seed: int) -> dict[str, list[float]]:
             operator = ScriptedOperator(the_task.subgoals(session.world), seed=seed)
 
             def record(report: object) -> None:
-                pipeline.append(session.controller.timings["pipeline"] * 1000.0)
+                pipeline.append(session.controller.timings["pipeline_cpu"] * 1000.0)
 
             run(session, the_task, operator, seconds=seconds, dt=DT, on_step=record)
     finally:
@@ -105,7 +112,7 @@ def main() -> None:
         DT / READ_BACK_PERIOD)
     base = statistics.median(groups["pipeline"])
     rows.append({"bench": "liquid", "case": "added_per_step", "n": len(groups["pipeline"]),
-                 "median_ms": round(per_step, 4), "baseline": "pipeline",
+                 "median_ms": round(per_step, 4), "baseline": "pipeline_cpu",
                  "baseline_median_ms": round(base, 4), "speedup": round(base / per_step, 1), "load": load})
     for row in rows:
         print(json.dumps(row) if args.json else row)

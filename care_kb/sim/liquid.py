@@ -15,6 +15,7 @@ The state is the simulator's (the physical world); the KB follows it on read-bac
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -81,6 +82,11 @@ class ContainerModel:
     def opening(self) -> float:
         return self.vessel.mouth_radius
 
+    @functools.cached_property
+    def mouth_h(self) -> Array:
+        """The mouth's centre in homogeneous coordinates."""
+        return np.append(self.mouth, 1.0)
+
 
 @dataclass
 class Spill:
@@ -127,6 +133,7 @@ class Liquids:
         self._content: dict[str, str | None] = {name: contents.get(name) for name in self.models}
         self._surface_below = surface_below
         self._poured: dict[str, float] = dict.fromkeys(self.models, 0.0)
+        self._criticals: dict[str, tuple[float, float]] = {}
         self.left: dict[str, float] = dict.fromkeys(self.models, 0.0)
         """Volume that left each container over its lip, in all."""
         self.received: dict[str, float] = dict.fromkeys(self.models, 0.0)
@@ -178,7 +185,15 @@ class Liquids:
 
     def critical_angle(self, name: str) -> float:
         """The tilt (rad) at which ``name``'s liquid reaches its lip now."""
-        return self.models[name].vessel.critical_angle(self._volume[name])
+        return self._critical(name, self._volume[name])
+
+    def _critical(self, name: str, volume: float) -> float:
+        """The critical angle of ``volume`` in ``name``, remembered until the volume changes
+        (it changes only while liquid flows)."""
+        cached = self._criticals.get(name)
+        if cached is None or cached[0] != volume:
+            cached = self._criticals[name] = (volume, self.models[name].vessel.critical_angle(volume))
+        return cached[1]
 
     # -- changes -------------------------------------------------------------------------
     def set_volume(self, name: str, volume: float, content: str | None) -> None:
@@ -211,6 +226,8 @@ class Liquids:
                 angle = math.acos(max(-1.0, min(1.0, float(frame_of(name)[2, 2]))))
             if angle <= UPRIGHT_TILT:
                 self._poured[name] = 0.0
+            if angle < self._critical(name, V):
+                continue
             head = model.vessel.head(V, angle)
             rate = weir_flow(head, model.opening)
             if rate <= 0.0:
@@ -252,7 +269,7 @@ class Liquids:
             To = frame_of(other)
             if float(To[2, 2]) < math.cos(CATCH_TILT):
                 continue
-            centre = (To @ np.append(om.mouth, 1.0))[:3]
+            centre = (To @ om.mouth_h)[:3]
             hit = landing_at(lip, velocity, float(centre[2]))
             if hit is None:
                 continue

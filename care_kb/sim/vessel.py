@@ -28,6 +28,7 @@ a step's questions are table look-ups.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from dataclasses import dataclass
@@ -73,24 +74,28 @@ class Vessel:
 
     def held(self, tilt: float) -> float:
         """The volume (m³) the container holds at ``tilt`` (rad from upright) without spilling."""
-        tilts, held, _ = self._tables
-        return float(np.interp(_fold(tilt), tilts, held))
+        return _lookup(_lists(self.radius, self.height, self.mouth_radius)[0], tilt)
 
     def surface_area(self, tilt: float) -> float:
         """The area (m²) of a surface level with the lip at ``tilt``."""
-        tilts, _, area = self._tables
-        return float(np.interp(_fold(tilt), tilts, area))
+        return _lookup(_lists(self.radius, self.height, self.mouth_radius)[1], tilt)
 
     def critical_angle(self, volume: float) -> float:
         """The tilt (rad) at which ``volume`` reaches the lip; π for an empty container,
         0 for one filled to the brim (or over)."""
         if volume <= 0.0:
             return math.pi
-        tilts, held, _ = self._tables
-        if volume >= held[0]:
+        held = _lists(self.radius, self.height, self.mouth_radius)[2]  # −held, rising with the tilt
+        if volume >= -held[0]:
             return 0.0
-        # held falls from the capacity at 0 to 0 at π: interpolate on the reversed table
-        return float(np.interp(volume, held[::-1], tilts[::-1]))
+        i = bisect.bisect_left(held, -volume)  # held[i-1] > volume ≥ held[i], in the table's sign
+        if i <= 0:
+            return 0.0
+        if i >= TILT_SAMPLES:
+            return math.pi
+        lo, hi = -held[i - 1], -held[i]
+        f = (lo - volume) / (lo - hi) if lo > hi else 0.0
+        return (i - 1 + f) * _STEP
 
     def head(self, volume: float, tilt: float) -> float:
         """How high (m) the liquid stands above the lip (0 when it does not reach it)."""
@@ -119,6 +124,25 @@ def weir_flow(head: float, mouth_radius: float) -> float:
 def exit_speed(head: float) -> float:
     """The speed (m/s) the stream leaves the lip with: Torricelli's ``√(2 g h)``."""
     return math.sqrt(2.0 * GRAVITY * max(head, 0.0))
+
+
+_STEP = math.pi / (TILT_SAMPLES - 1)
+
+
+def _lookup(table: list[float], tilt: float) -> float:
+    """Linear interpolation in a table over the uniform tilt grid (plain floats: a step asks
+    several times, and numpy's interp on a scalar costs microseconds)."""
+    x = _fold(tilt) / _STEP
+    i = min(int(x), TILT_SAMPLES - 2)
+    f = x - i
+    return table[i] + f * (table[i + 1] - table[i])
+
+
+@functools.lru_cache(maxsize=64)
+def _lists(R: float, H: float, m: float) -> tuple[list[float], list[float], list[float]]:
+    """The tables as plain floats: held, area, and −held (ascending, for bisection)."""
+    _, held, area = _tables(R, H, m)
+    return held.tolist(), area.tolist(), (-held).tolist()
 
 
 def _fold(tilt: float) -> float:

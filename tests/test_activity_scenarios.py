@@ -115,6 +115,28 @@ def test_place_back_on_the_desk_releases_within_a_centimetre():
     assert 0.72 <= view.pose("bottle")[2, 3] < 0.73
 
 
+def test_a_put_down_lets_go_only_of_an_upright_object():
+    """The release phase's tilt test: a bottle at the desk, 5 mm above its top, tilted 30°,
+    is not let go (it would fall over and spill); upright, it is."""
+    from care_kb.activity.args import resolve_args
+    from care_kb.activity.model import ConstraintType
+    from care_kb.activity.registry import REGISTRY
+
+    kb = pouring_kb()
+    for angle, releases in ((math.radians(30.0), False), (0.0, True)):
+        pose = make_pose(rot_y(angle)[:3, :3], [0.55, -0.15, 0.725])
+        view = holding(kb, "bottle", pose)
+        runner, ctx = runner_for(kb, "place", ("bottle", "desk", "robot_arm"), view)
+        phases = resolve_args(ctx, runner.activity, runner.bindings)
+        release_tests = [bc for bc in phases[1] if bc.constraint.type is ConstraintType.PHASE_SHIFT]
+        tilt = next(bc for bc in release_tests if bc.constraint.function == "tilt")
+        measure = REGISTRY.get(ConstraintType.PHASE_SHIFT, "tilt")
+        assert measure(ctx, tilt.args) == pytest.approx(angle, abs=1e-9)
+        passes = [bc.constraint.passes(float(REGISTRY.get(bc.constraint.type, bc.constraint.function)(
+            ctx, bc.args))) for bc in release_tests]
+        assert all(passes) is releases
+
+
 MUG_CLASS = """
 @prefix care: <https://care-kb.org/ontology#> .
 @prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .

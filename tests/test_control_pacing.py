@@ -105,14 +105,16 @@ def test_a_paced_run_follows_the_clock_and_physics_keeps_its_own_rate() -> None:
     assert sum(physics_steps) == pytest.approx(120, abs=2)
 
 
-def test_an_unpaced_run_takes_one_physics_step_a_control_step() -> None:
+def test_physics_keeps_its_own_rate_in_an_unpaced_run_too() -> None:
+    """0.2 simulated seconds are 48 of the simulator's 1/240 s steps, however fast the loop."""
     with Session.from_scene("pouring") as session:
         physics_steps = []
         step = session.sim.step
         session.sim.step = lambda n=1: (physics_steps.append(n), step(n))[1]  # type: ignore[method-assign]
         summary = run(session, task("pour"), Still(), seconds=0.2, dt=0.01)
     assert summary.timing is not None and not summary.timing.paced
-    assert sum(physics_steps) == len(summary.timing.step_ms) == 20
+    assert len(summary.timing.step_ms) == 20
+    assert sum(physics_steps) == round(0.2 * 240)
 
 
 class Gated(InputDevice):

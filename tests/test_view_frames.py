@@ -60,12 +60,14 @@ def test_the_bottle_moves_in_the_log_once_picked(pour_run) -> None:
 def test_fill_levels_come_from_volume_and_capacity_and_are_absent_without_them() -> None:
     with Session.from_scene("pouring") as session:
         kb = session.world
-        assert fill_levels(session) == {}  # the scene states no volumes: nothing is shown
+        # the scene's bottle holds 0.35 L of its 0.70 L, the bowl nothing
+        assert fill_levels(session) == {"bottle": pytest.approx(0.5), "bowl": 0.0}
         with kb.transaction(validate=False) as g:
-            g.add((kb.iri("bottle"), CARE.volume, Literal(0.3)))
-            g.add((kb.iri("bottle"), CARE.capacity, Literal(0.5)))
-            g.add((kb.iri("bowl"), CARE.volume, Literal(2.0)))  # a volume without a capacity
-        assert fill_levels(session) == {"bottle": pytest.approx(0.6)}
+            g.remove((kb.iri("bottle"), CARE.volume, None))
+            g.add((kb.iri("bottle"), CARE.volume, Literal(0.00014)))
+        assert fill_levels(session)["bottle"] == pytest.approx(0.2)
+    with Session.from_scene("wiping") as session:
+        assert fill_levels(session) == {}  # no container states a capacity: nothing is shown
 
 
 def test_the_panel_names_objects_activity_posterior_and_fill() -> None:

@@ -54,6 +54,15 @@ def keep_upright(ctx: ActivityContext, args: Sequence[Any], commanded: Array, cu
     return hand_for(uprighted(commanded @ g, up.up_local), g)
 
 
+@REGISTRY.phase_shift("tilt")
+def tilt(ctx: ActivityContext, args: Sequence[Any]) -> float:
+    """How far (rad) the object is from its upright orientation: a put-down lets go only of an
+    object standing upright (one let go tilted falls over, and a bottle spills)."""
+    obj, up = args
+    assert isinstance(obj, ObjectArg) and isinstance(up, UprightArg)
+    return tilt_from_upright(obj.world(ctx), up.up_local)[0]
+
+
 @REGISTRY.end_effector("release")
 def release(ctx: ActivityContext, args: Sequence[Any]) -> list[Skill]:
     """Open the hand (thesis 4.3.2: no args, reset the grasp); the executor releases."""

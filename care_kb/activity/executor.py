@@ -64,6 +64,9 @@ class StepResult:
     done: bool = False
     cancelled: bool = False
     label: str = ""
+    autonomous: tuple[str, ...] = ()
+    """The autonomous segments (geometric functions) moving the hand this step: what may move
+    it under a zero command (the controller announces and bounds them)."""
 
 
 def apply_range(commanded: Array, constrained: Array, axes: tuple[int, ...]) -> Array:
@@ -181,9 +184,11 @@ class ActivityRunner:
             st.pending.remove(skill)
         self.world_changed = True
 
-    def _result(self, frame: Array, skills: tuple[Skill, ...] = ()) -> StepResult:
+    def _result(self, frame: Array, skills: tuple[Skill, ...] = (),
+                autonomous: tuple[str, ...] = ()) -> StepResult:
         label = self.activity.phases[self.phase - 1].label if self.activity and self.phase else ""
-        return StepResult(np.array(frame, dtype=float), skills, self.phase, self.done, self.cancelled, label)
+        return StepResult(np.array(frame, dtype=float), skills, self.phase, self.done, self.cancelled,
+                          label, autonomous)
 
     def _update_phase(self, may_let_go: Callable[[], bool] | None) -> None:
         n = len(self._phases)
@@ -231,6 +236,7 @@ class ActivityRunner:
                 return self._result(current, tuple(skills))
         frame = commanded
         autonomous_finished = True
+        running: list[str] = []
         for bc in self._of(self.phase, ConstraintType.GEOMETRIC):
             fn = self._fn(bc)
             finished = finished_predicate(fn)
@@ -240,6 +246,7 @@ class ActivityRunner:
                     frame = apply_range(frame, current, bc.constraint.range)
                     continue
                 autonomous_finished = False
+                running.append(bc.constraint.function)
             frame = apply_range(frame, fn(self.context, bc.args, frame, current), bc.constraint.range)
         if frame is not commanded:  # against drift: chained inverses would amplify rounding
             frame = np.array(frame, dtype=float)
@@ -247,4 +254,4 @@ class ActivityRunner:
         if self.phase == len(self._phases) and not self._open_ended(self.phase) and autonomous_finished:
             # skills of the last phase completed (none pending) and its autonomous segments ended
             self.done = True
-        return self._result(frame)
+        return self._result(frame, autonomous=tuple(running))

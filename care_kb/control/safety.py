@@ -31,10 +31,12 @@ end-effector frame inside the workspace box; joint limits and singularity dampin
 (``care_kb.robot``); ``clamp_joint_step`` bounds per-step joint motion, and ``hold(now,
 reason)`` records a stop the caller made (e.g. the IK failed and the joints were kept).
 
-Where the command is a *frame* (after the activity constraints, DESIGN.md's hot path), the
-twist that moves ``e`` to ``e''`` in one step is ``frame_twist(e, e'', dt)`` — the inverse of
-``care_kb.geometry.apply_twist`` — so ``apply_twist(e, filter(frame_twist(e, e'', dt), …)[0],
-dt)`` is the safe frame.
+Where the command is a *frame* (after the activity constraints, DESIGN.md's hot path),
+``limit_frame_speed(e, e'', dt, limits)`` scales the whole motion ``e → e''`` by one factor
+*along its screw* (:func:`screw_fraction`), so a turn about the bottle's frame or the wiper's
+edge stays a turn about that point, slower, when a speed limit binds — limiting translation
+and rotation each on its own would turn it into a turn about the hand. ``frame_twist(e, e'',
+dt)`` is the twist of that motion as ``care_kb.geometry.apply_twist`` reads it.
 """
 
 from __future__ import annotations
@@ -121,6 +123,17 @@ class AccelerationLimited(SafetyEvent):
     part: str = "linear"
     requested_change: float = 0.0
     allowed_change: float = 0.0
+
+
+@dataclass(frozen=True)
+class MotionLimited(SafetyEvent):
+    """An executed step was slowed by a limit: ``limit`` is ``frame_speed`` (the constraint
+    frame's screw scaled to the hand's speed limits), ``joint_velocity``,
+    ``joint_acceleration``, ``hand_speed`` (the joint step shrunk until the executed hand
+    motion is within its speed limits) or ``joint_position``."""
+
+    kind: str = field(default="motion_limited", init=False)
+    limit: str = ""
 
 
 @dataclass(frozen=True)
@@ -213,10 +226,26 @@ class SafetyFilter:
         return np.array(self._out)
 
     @property
+    def idle(self) -> bool:
+        """True while the command being followed is the zero twist: a zero command, a
+        rejection, the deadman, or no command yet (the output may still be ramping down)."""
+        return self._holding or not any(self._target)
+
+    @property
     def holding(self) -> bool:
         """True while the target is the zero twist because of a rejection, the deadman, or no
         command yet."""
         return self._holding
+
+    def report_limits(self, now: float, bound: tuple[str, ...],
+                      kinds: tuple[str, ...]) -> list[SafetyEvent]:
+        """A :class:`MotionLimited` event for each of ``kinds`` that binds now (in ``bound``)
+        and did not on the step before: the controller's joint and frame limits."""
+        events: list[SafetyEvent] = []
+        for kind in kinds:
+            self._edge(kind, kind in bound, lambda kind=kind: MotionLimited(t=now, limit=kind),  # type: ignore[misc]
+                       events)
+        return events
 
     def _edge(self, key: str, active: bool, event: Callable[[], SafetyEvent],
               events: list[SafetyEvent]) -> None:
@@ -230,8 +259,13 @@ class SafetyFilter:
             self._active.discard(key)
 
     def _check(self, twist: npt.ArrayLike) -> tuple[list[float] | None, str]:
+        if isinstance(twist, str | bytes | dict):
+            return None, f"not numeric (a {type(twist).__name__})"
         try:
-            u = np.asarray(twist, dtype=float).reshape(-1)
+            raw = np.asarray(twist)
+            if raw.dtype == np.bool_:
+                return None, "not numeric (booleans)"
+            u = raw.astype(float)
         except (TypeError, ValueError) as exc:
             return None, f"not numeric ({exc})"
         if u.shape != (6,):
@@ -403,3 +437,68 @@ def clamp_joint_step(q_now: npt.ArrayLike, q_target: npt.ArrayLike, max_step: fl
     if ratio <= 1.0:
         return q1.copy()
     return np.array([x + d / ratio for x, d in zip(a, step, strict=True)])
+
+
+def screw_fraction(T_from: Array, T_to: Array, s: float) -> Array:
+    """The pose a fraction ``s`` of the way from ``T_from`` to ``T_to`` along the screw motion
+    between them: the rotation ``Rot(k, s·θ)`` about the same axis line, through the same point,
+    and ``s`` of the translation along it. ``s = 1`` gives ``T_to`` (up to rounding).
+
+    With ``Δ = T_to ⊖ T_from`` written about the hand's point (``R = R_to·R_fromᵀ``, ``t = p_to −
+    p_from``), the axis passes through ``c`` (relative to the hand) with ``(I − R)·c = t⊥``:
+    ``c = ½·t⊥ + ½·cot(θ/2)·(k × t⊥)``; then ``t_s = (I − R_s)·c + s·t∥``.
+    """
+    R = T_to[:3, :3] @ T_from[:3, :3].T
+    t = T_to[:3, 3] - T_from[:3, 3]
+    w = rotation_vector(R)
+    theta = float(np.linalg.norm(w))
+    out = np.array(T_from, dtype=float)
+    if theta < 1e-9:
+        out[:3, 3] = T_from[:3, 3] + s * t
+        out[:3, :3] = T_to[:3, :3] if s == 1.0 else T_from[:3, :3]
+        return out
+    k = w / theta
+    t_par = float(t @ k) * k
+    t_perp = t - t_par
+    c = 0.5 * t_perp + 0.5 / math.tan(0.5 * theta) * np.cross(k, t_perp)
+    Rs = _rotation(k, s * theta)
+    out[:3, :3] = Rs @ T_from[:3, :3]
+    out[:3, 3] = T_from[:3, 3] + (c - Rs @ c) + s * t_par
+    return out
+
+
+def _rotation(k: Array, angle: float) -> Array:
+    x, y, z = k.tolist()
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+
+
+def step_speeds(T_from: Array, T_to: Array, dt: float) -> tuple[float, float]:
+    """The hand's linear (m/s, its origin's chord) and angular (rad/s) speed over one step."""
+    return (float(np.linalg.norm(T_to[:3, 3] - T_from[:3, 3])) / dt,
+            float(np.linalg.norm(rotation_vector(T_to[:3, :3] @ T_from[:3, :3].T))) / dt)
+
+
+def limit_frame_speed(T_from: Array, T_to: Array, dt: float,
+                      limits: SafetyLimits) -> tuple[Array, float]:
+    """``T_to`` moved back along the screw from ``T_from`` (:func:`screw_fraction`) until the
+    hand's linear and angular speeds are within ``limits``; the frame and the fraction kept.
+
+    The chord of a fraction of an arc is more than that fraction of the chord, so the first
+    estimate is refined (a few iterations, then a last shrink that makes it exact)."""
+    v, w = step_speeds(T_from, T_to, dt)
+    vmax, wmax = limits.max_linear_velocity, limits.max_angular_velocity
+    if v <= vmax and w <= wmax:
+        return T_to, 1.0
+    s = min(1.0, vmax / v if v > 0 else 1.0, wmax / w if w > 0 else 1.0)
+    frame = screw_fraction(T_from, T_to, s)
+    for _ in range(8):
+        v, w = step_speeds(T_from, frame, dt)
+        ratio = max(v / vmax, w / wmax)
+        if ratio <= 1.0:
+            break
+        s /= ratio * (1.0 + 1e-9)
+        frame = screw_fraction(T_from, T_to, s)
+    else:  # pragma: no cover - the iteration converges in two or three rounds
+        s, frame = 0.0, np.array(T_from, dtype=float)
+    return frame, s

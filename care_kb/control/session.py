@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -68,6 +70,17 @@ def default_workspace(kb: KnowledgeBase, manipulator: str) -> Box:
     return (x - 0.35, y - 0.95, 0.05), (x + 1.05, y + 0.95, z + 1.25)
 
 
+def check_dt(dt: Any) -> float:
+    """``dt`` as a float: a real number of seconds > 0 and finite (bool, None, strings and
+    sequences are not), else a :class:`UserError` saying so."""
+    if isinstance(dt, bool) or not isinstance(dt, numbers.Real):
+        raise UserError(f"dt must be a positive number of seconds, got {dt!r}")
+    value = float(dt)
+    if not (value > 0.0 and math.isfinite(value)):
+        raise UserError(f"dt must be a positive number of seconds, got {dt!r}")
+    return value
+
+
 class Session:
     """A teleoperation session: a world, its simulation, the controller and the robot."""
 
@@ -126,10 +139,10 @@ class Session:
         return self.controller.t
 
     def step(self, twist: Any, dt: float = 0.01, grip: bool | None = None) -> StepReport:
-        """One control step with a 6-D twist (m/s, rad/s; None = no new command)."""
-        if not (dt > 0 and np.isfinite(dt)):
-            raise UserError(f"dt must be a positive number of seconds, got {dt!r}")
-        return self.controller.step(twist, dt, grip)
+        """One control step with a 6-D twist (m/s, rad/s; None = no new command). A twist that
+        is not six finite numbers is the safety filter's to reject (a device fault: the arm
+        holds, a ``rejected_command`` event says why); a bad ``dt`` is a :class:`UserError`."""
+        return self.controller.step(twist, check_dt(dt), grip)
 
     def close(self) -> None:
         self.engine.close()

@@ -56,7 +56,7 @@ STALL_FRACTION = 0.1
 MAX_JOINT_STEP = 0.05
 """The settle loop of :mod:`care_kb.evaluation.reach` moves each joint at most this far (rad)
 a step; the controller's own bound is the URDF's joint limits (:mod:`care_kb.robot.limits`)."""
-JOINT_LIMITS = ("joint_velocity", "joint_acceleration", "hand_speed", "joint_position")
+JOINT_LIMITS = ("joint_velocity", "joint_acceleration", "joint_braking", "hand_speed", "joint_position")
 """The limits of an executed joint step that are reported (``motion_limited`` events)."""
 TOUCH_MEMORY = 1.0
 """Seconds out of contact after which a touched object's pose at the touch is forgotten: a

@@ -129,8 +129,9 @@ class AccelerationLimited(SafetyEvent):
 class MotionLimited(SafetyEvent):
     """An executed step was slowed by a limit: ``limit`` is ``frame_speed`` (the constraint
     frame's screw scaled to the hand's speed limits), ``joint_velocity``,
-    ``joint_acceleration``, ``hand_speed`` (the joint step shrunk until the executed hand
-    motion is within its speed limits) or ``joint_position``."""
+    ``joint_acceleration``, ``joint_braking`` (the step braked to keep a joint's stopping
+    distance short of its limit), ``hand_speed`` (the joint step shrunk until the executed hand
+    motion is within its speed limits) or ``joint_position`` (a clamp onto a position limit)."""
 
     kind: str = field(default="motion_limited", init=False)
     limit: str = ""

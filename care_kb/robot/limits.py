@@ -120,8 +120,8 @@ def limit_joint_step(q: np.ndarray, v_prev: list[float], q_want: np.ndarray, dt:
             continue
         e1, e2 = (-down - pi) / d, (up - pi) / d
         k_lo, k_hi = max(k_lo, min(e1, e2)), min(k_hi, max(e1, e2))
-    if k_lo > k_hi:
-        bound.append("joint_position")
+    if k_lo > k_hi:  # no common factor keeps every joint within braking room: brake them all
+        bound.append("joint_braking")
         q_new, vel = _brake(a, v_prev, dt, limits)
         return _clamped(a, q_new, vel, dt, limits, bound)
     k = k_hi
@@ -170,16 +170,25 @@ def _room_speed(room: float, acc: float, dt: float) -> float:
 
 def _brake(a: list[float], v_prev: list[float], dt: float,
            limits: JointLimits) -> tuple[np.ndarray, list[float]]:
-    """The previous joint velocity scaled down by the most the acceleration limits allow."""
+    """The previous joint velocity scaled down by the most the acceleration limits allow — one
+    factor for all, so the motion keeps its direction as it slows; the one exception, a joint
+    that would keep too little room to stop before its limit, brakes at its own full rate."""
     k = 1.0
     for pi, acc in zip(v_prev, limits.acceleration, strict=True):
         if abs(pi) > acc * dt:
             k = min(k, acc * dt / abs(pi))
-    vel = [pi * (1.0 - k) for pi in v_prev]
+    vel = []
+    for x, pi, acc, lo, hi in zip(a, v_prev, limits.acceleration, limits.lower, limits.upper, strict=True):
+        vi = pi * (1.0 - k)
+        room = _room_speed(hi - x, acc, dt) if vi > 0.0 else _room_speed(x - lo, acc, dt)
+        if abs(vi) > room:
+            vi = math.copysign(max(abs(pi) - acc * dt, 0.0), pi)
+        vel.append(vi)
     return np.array([x + vi * dt for x, vi in zip(a, vel, strict=True)]), vel
 
 
 def brake_step(q: np.ndarray, v_prev: list[float], dt: float, limits: JointLimits) -> JointStep:
     """A stop: the previous motion braked at the acceleration limits (every joint slowing)."""
-    q_new, vel = _brake(q.tolist(), v_prev, dt, limits)
-    return JointStep(q_new, vel, ("brake",))
+    a = q.tolist()
+    q_new, vel = _brake(a, v_prev, dt, limits)
+    return _clamped(a, q_new, vel, dt, limits, ["brake"])

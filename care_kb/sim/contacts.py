@@ -16,8 +16,10 @@ for the deepest penetration of
   (:attr:`Contacts.touched`) and the caller bounds how deep and how far they may push it. The
   surface an activity touches is touched by what the hand holds (the wiper on the glass, the
   cup set down on the desk), never by the arm itself: the forearm has no business in the desk;
-* the held object into any other KB object's body, counted from :data:`HELD_PRESS` (placing
-  sets it down *on* its support; pressing it into the support is what this stops).
+* the held object into any other KB object's body, counted from :data:`HELD_PRESS` (setting
+  it down *on* a support is fine, pressing it into one is what this stops) — but the surface
+  the active activity is meant to touch with it: the wiping constraints keep the edge on the
+  glass and turn it flat there, the put-down lets go at its support; that contact is theirs.
 
 The caller (:class:`~care_kb.control.controller.Controller`) compares with the depths before
 the step: a step that makes any of them deeper is not taken (a contact hold).
@@ -84,7 +86,7 @@ class ContactMonitor:
                     self._deepest(out.touched, name, [q for q in points if q[3] in hand], ARM_TOUCH)
                     points = [q for q in points if q[3] not in hand]
                 self._deepest(out.pressed, name, points, ARM_TOUCH)
-            if held_body is not None:
+            if held_body is not None and body not in meant:
                 self._deepest(out.pressed, name, p.getClosestPoints(held_body, body, 0.0,
                                                                     physicsClientId=client), HELD_PRESS)
         return out

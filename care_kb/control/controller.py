@@ -61,6 +61,10 @@ JOINT_LIMITS = ("joint_velocity", "joint_acceleration", "joint_braking", "hand_s
 TOUCH_MEMORY = 1.0
 """Seconds out of contact after which a touched object's pose at the touch is forgotten: a
 bottle rocking against the hand is one touch, not a new one each time it leaves it."""
+LINK_REACH = 0.25
+"""m: how far the fingertips and a held object reach from the hand's frame (a turn moves them)."""
+NEAR_MARGIN = 2e-3
+"""m added to a step's reach in the broad test of the contact check (rounding, the thresholds)."""
 END_SPEED_PROBE = 1e-4
 """Seconds ahead at which the hand's speed at the end of a step is probed (by FK)."""
 SPEED_TOLERANCE = 1e-9
@@ -133,6 +137,7 @@ class Controller:
         self._touch_started: dict[str, tuple[Array, float]] = {}
         self._graspable = frozenset(n for n in sim.objects if kb.is_a(n, CARE.Graspable))
         self._segment: _Segment | None = None
+        self._fk_memo: tuple[Array, Array] | None = None
         kb.prepare_validation()  # a completed activity's KB transaction is checked mid-run
         self.view = SimWorldView(sim)
         self.ranking = CandidateCache(engine)
@@ -408,13 +413,23 @@ class Controller:
         got = ee_new[:3, 3] - self.ee[:3, 3]
         return float(got @ wanted) < STALL_FRACTION * n * n
 
+    def _fk(self, q: Array) -> Array:
+        """``fk(q)``, remembered for the last configuration asked: the hand-speed test and the
+        step after it ask for the same one (and the IK's own answer is known already)."""
+        memo = self._fk_memo
+        if memo is not None and np.array_equal(memo[0], q):
+            return memo[1]
+        ee = self.kin.fk(q)
+        self._fk_memo = (q, ee)
+        return ee
+
     def _hand_speed_ok(self, dt: float) -> Any:
         """The executed-motion test of :func:`limit_joint_step`: the hand's speeds at ``q``."""
         vmax = self.limits.max_linear_velocity * (1.0 + SPEED_TOLERANCE)
         wmax = self.limits.max_angular_velocity * (1.0 + SPEED_TOLERANCE)
 
         def ok(q: Array) -> bool:
-            ee = self.kin.fk(q)
+            ee = self._fk(q)
             v, w = step_speeds(self.ee, ee, dt)
             if v > vmax or w > wmax:
                 return False
@@ -436,9 +451,10 @@ class Controller:
         result = self.kin.ik(target, seed=self.q, restarts=False)
         close_enough = (result.position_error <= IK_ACCEPT_POSITION
                         and result.rotation_error <= IK_ACCEPT_ROTATION)
+        self._fk_memo = (result.q, self.kin.fk_reached(result.q, result))
         step = limit_joint_step(self.q, self.qd, result.q, dt, self.joint_limits,
                                 accept=self._hand_speed_ok(dt))
-        ee_new = self.kin.fk_reached(step.q, result)
+        ee_new = self._fk(step.q)
         if not result.success and close_enough and not self._stalled(target, ee_new):
             events.append({"kind": "ik_approximate", "t": self.t,
                            "position_error": float(result.position_error)})
@@ -463,11 +479,8 @@ class Controller:
                  braking: bool = False) -> None:
         """Command ``step`` to the simulator unless it presses further into something the hand
         is not meant to touch: then brake instead (a ``contact_hold``) and hold the command."""
-        # The check looks one step ahead (the same joint velocity once more): a stop from here
-        # brakes within about that much, so what it would press into it must not start moving to.
-        ahead = step.q + np.asarray(step.velocity) * dt
-        self.sim.set_joint_targets(np.clip(ahead, self.kin.robot.lower, self.kin.robot.upper))
-        contacts = self._contacts_now()
+        self.sim.set_joint_targets(step.q)
+        contacts = self._contacts_now(step, ee_new, dt)
         pressed = [] if braking else self._pressing(contacts)
         if pressed:
             events.append({"kind": "contact_hold", "t": self.t, "objects": pressed,
@@ -476,10 +489,8 @@ class Controller:
             self.command_filter.hold(self.t, "contact")
             step = brake_step(self.q, self.qd, dt, self.joint_limits)
             ee_new = self.kin.fk(step.q)
-            ahead = step.q + np.asarray(step.velocity) * dt
-            self.sim.set_joint_targets(np.clip(ahead, self.kin.robot.lower, self.kin.robot.upper))
-            contacts = self._contacts_now()
-        self.sim.set_joint_targets(step.q)
+            self.sim.set_joint_targets(step.q)
+            contacts = self._contacts_now(step, ee_new, dt)
         self._contacts = contacts
         for name in contacts.touched:  # where each touched object was when the touch began
             start = self._touch_started.get(name)
@@ -491,8 +502,20 @@ class Controller:
         self.qd = step.velocity
         self.ee = ee_new
 
-    def _contacts_now(self) -> Contacts:
-        return self.contacts.depths(self._may_touch(), self.sim.bound, self._graspable)
+    def _contacts_now(self, step: JointStep, ee_new: Array, dt: float) -> Contacts:
+        """The contacts one step further at the same joint velocity (the arm is put there for
+        the check, then back at ``step``): a stop from here brakes within about that much, so
+        what it would press into it must not start moving to — a 10 Hz loop moves the hand
+        2 cm a step. Only when something is that near at all (the hand's chord and its turn
+        over the fingers' reach bound how far any link moves in a step)."""
+        v, w = step_speeds(self.ee, ee_new, 1.0)
+        if not self.contacts.near(self.sim.bound, v + w * LINK_REACH + NEAR_MARGIN):
+            return Contacts({}, {})
+        ahead = np.clip(step.q + np.asarray(step.velocity) * dt, self.kin.robot.lower, self.kin.robot.upper)
+        self.sim.set_joint_targets(ahead)
+        contacts = self.contacts.depths(self._may_touch(), self.sim.bound, self._graspable)
+        self.sim.set_joint_targets(step.q)
+        return contacts
 
     def _pressing(self, contacts: Contacts) -> list[str]:
         """What this step presses into further than the step before did: a link into what the

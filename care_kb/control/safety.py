@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from care_kb.geometry import rotation_vector
+from care_kb.geometry import rotation_angle, rotation_vector
 
 Array = npt.NDArray[np.float64]
 
@@ -475,9 +475,11 @@ def _rotation(k: Array, angle: float) -> Array:
 
 
 def step_speeds(T_from: Array, T_to: Array, dt: float) -> tuple[float, float]:
-    """The hand's linear (m/s, its origin's chord) and angular (rad/s) speed over one step."""
-    return (float(np.linalg.norm(T_to[:3, 3] - T_from[:3, 3])) / dt,
-            float(np.linalg.norm(rotation_vector(T_to[:3, :3] @ T_from[:3, :3].T))) / dt)
+    """The hand's linear (m/s, its origin's chord) and angular (rad/s) speed over one step.
+    (Plain floats: this runs several times a step, and numpy's per-call cost was most of it.)"""
+    (ax, ay, az), (bx, by, bz) = T_from[:3, 3].tolist(), T_to[:3, 3].tolist()
+    dx, dy, dz = bx - ax, by - ay, bz - az
+    return math.sqrt(dx * dx + dy * dy + dz * dz) / dt, rotation_angle(T_from, T_to) / dt
 
 
 def limit_frame_speed(T_from: Array, T_to: Array, dt: float,

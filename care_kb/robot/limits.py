@@ -127,6 +127,8 @@ def limit_joint_step(q: np.ndarray, v_prev: list[float], q_want: np.ndarray, dt:
     k = k_hi
 
     def candidate(kk: float) -> tuple[np.ndarray, list[float]]:
+        if kk == 1.0 and r == 1.0:  # nothing binds: the wanted configuration itself, bit for bit
+            return np.array(want), v
         vel = [pi + kk * d for pi, d in zip(v_prev, delta, strict=True)]
         return np.array([x + vi * dt for x, vi in zip(a, vel, strict=True)]), vel
 

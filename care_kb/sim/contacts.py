@@ -65,6 +65,20 @@ class ContactMonitor:
     def body_of(self, name: str) -> int:
         return self.scene.objects[name].body
 
+    def near(self, held: str | None, within: float) -> bool:
+        """Whether any robot link, or the held object, is within ``within`` metres of a KB
+        object's body (the broad test: nothing near, nothing to press into in one step)."""
+        client, arm = self.scene.client, self.scene.arm.body
+        held_body = self.body_of(held) if held is not None and held in self.scene.objects else None
+        for body in self._names:
+            if body == held_body:
+                continue
+            if p.getClosestPoints(arm, body, within, physicsClientId=client):
+                return True
+            if held_body is not None and p.getClosestPoints(held_body, body, within, physicsClientId=client):
+                return True
+        return False
+
     def depths(self, allowed: Iterable[str] = (), held: str | None = None,
                graspable: frozenset[str] = frozenset()) -> Contacts:
         """How far (m) each object is penetrated beyond its threshold (only those > 0)."""

@@ -4,6 +4,7 @@ command streams audited by :class:`care_kb.control.audit.MotionAudit`."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import xml.etree.ElementTree as ET
 
@@ -20,6 +21,8 @@ from care_kb.geometry import rotate_about_line
 from care_kb.robot import load_robot, urdf_path
 from care_kb.robot.limits import IIWA_ACCELERATION, JointLimits, brake_step, limit_joint_step
 from care_kb.sim import Executor
+from care_kb.sim._bullet import p
+from care_kb.sim.contacts import ARM_TOUCH, PRESS_LIMIT
 
 ROBOT = load_robot()
 LIMITS = JointLimits.of(ROBOT.lower, ROBOT.upper, ROBOT.velocity)
@@ -107,7 +110,8 @@ def test_screw_fraction_turns_about_the_constraints_point() -> None:
     point, axis = np.array([0.6, 0.1, 0.6]), np.array([0.0, 1.0, 0.0])  # 30 cm below the hand
     target = rotate_about_line(T, point, axis, 0.5)
     for s in (0.1, 0.5, 1.0):
-        assert np.allclose(screw_fraction(T, target, s), rotate_about_line(T, point, axis, 0.5 * s), atol=1e-12)
+        expected = rotate_about_line(T, point, axis, 0.5 * s)
+        assert np.allclose(screw_fraction(T, target, s), expected, atol=1e-12)
 
 
 def test_a_limited_turn_about_another_point_stays_one() -> None:
@@ -151,10 +155,13 @@ def test_the_arm_stops_at_the_desk_instead_of_going_into_it() -> None:
         reports = drive(s, [0.0, 0.0, -0.2, 0.0, 0.0, 0.0], 600)
         kinds = [e["kind"] for r in reports for e in r.events]
         assert "contact_hold" in kinds
-        audit = MotionAudit(s)
-        audit.after(s.step([0.0, 0.0, -0.2, 0.0, 0.0, 0.0], 0.01), 0.01)
-        # pushing on does not move the arm into the table
-        assert np.allclose(reports[-1].q, s.controller.q, atol=1e-9)
+        # pushing on does not move the arm into the table: the same configuration, step after step
+        more = drive(s, [0.0, 0.0, -0.2, 0.0, 0.0, 0.0], 50)
+        assert all(np.allclose(r.q, reports[-1].q, atol=1e-9) for r in more)
+        # and nothing of the arm is more than a touch into it
+        sim = s.sim
+        points = p.getClosestPoints(sim.robot_id, sim.body_id("table"), 0.0, physicsClientId=sim.client)
+        assert max((-q[8] for q in points), default=0.0) < ARM_TOUCH + PRESS_LIMIT
 
 
 def test_a_zero_command_after_engaging_a_pick_moves_nothing() -> None:
@@ -171,7 +178,7 @@ def test_a_zero_command_after_engaging_a_pick_moves_nothing() -> None:
         q_end = still[-1].q
         assert np.array_equal(still[-2].q, q_end)  # at rest
         travelled = sum(float(np.linalg.norm(b.ee_pose[:3, 3] - a.ee_pose[:3, 3]))
-                        for a, b in zip(still, still[1:], strict=False))
+                        for a, b in itertools.pairwise(still))
         assert travelled < 0.01  # the stop, not 11 cm
         assert not any(e["kind"] == "autonomous_segment" for r in still for e in r.events)
 

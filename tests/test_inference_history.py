@@ -21,7 +21,8 @@ def pour_log(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[dict]
     the_task = task("pour")
     with Session.from_scene("pouring", seed=1) as session, path.open("w") as log:
         operator = ScriptedOperator(the_task.subgoals(session.world), seed=1)
-        run(session, the_task, operator, seconds=7.0, log=log)
+        # the pick completes at 7.48 s (the joints within the URDF's velocity limits, issue 16)
+        run(session, the_task, operator, seconds=8.0, log=log)
     rows = [json.loads(line) for line in path.read_text().splitlines()]
     return path, rows
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -66,7 +66,12 @@ LINK_REACH = 0.25
 NEAR_MARGIN = 2e-3
 """m added to a step's reach in the broad test of the contact check (rounding, the thresholds)."""
 END_SPEED_PROBE = 1e-4
-"""Seconds ahead at which the hand's speed at the end of a step is probed (by FK)."""
+"""Seconds ahead at which the hand's speed at the end of a step is probed (by FK): a curved
+path's end outruns its chord, and a 0.1 s step ending fast could not be braked by a 1 ms one."""
+FRAME_MARGIN = 0.99
+"""A constraint's frame is limited to this fraction of the hand's speed limits, so that the
+IK's residual does not put the executed step over them (and the step test, two FKs a try,
+need not shrink it)."""
 SPEED_TOLERANCE = 1e-9
 """Relative slack of the executed hand-speed test (rounding of FK and of the screw)."""
 AUTONOMOUS_MAX_DISTANCE = 0.30
@@ -128,6 +133,9 @@ class Controller:
         # What the constraints make of the command is limited, never rejected: a constraint
         # may ask for a large turn (the grasp orientation), which the limits spread over steps.
         self.frame_filter = SafetyFilter(self.limits)
+        lim = self.limits
+        self.frame_limits = replace(lim, max_linear_velocity=FRAME_MARGIN * lim.max_linear_velocity,
+                                    max_angular_velocity=FRAME_MARGIN * lim.max_angular_velocity)
         robot = kinematics.robot
         self.joint_limits = JointLimits.of(robot.lower, robot.upper, robot.velocity)
         self.qd: list[float] = [0.0] * robot.nq
@@ -381,7 +389,7 @@ class Controller:
         """The frame to move to this step: ``target`` moved back along its screw motion from the
         hand until the hand's speed limits hold (:func:`~care_kb.control.safety.limit_frame_speed`:
         a turn about the bottle's frame stays one, slower), then into the workspace box."""
-        frame, fraction = limit_frame_speed(self.ee, target, dt, self.limits)
+        frame, fraction = limit_frame_speed(self.ee, target, dt, self.frame_limits)
         bound = ("frame_speed",) if fraction < 1.0 else ()
         events += [e.to_dict() for e in self.frame_filter.report_limits(self.t, bound, ("frame_speed",))]
         frame, clamp_events = self.frame_filter.clamp_to_workspace(frame, self.t)

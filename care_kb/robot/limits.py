@@ -35,9 +35,8 @@ import numpy as np
 IIWA_ACCELERATION: tuple[float, ...] = (8.57, 8.57, 8.74, 11.36, 12.23, 15.72, 15.72)
 """Joint acceleration limits (rad/s²) of the LBR iiwa 14, joints 1–7 (see the module docstring)."""
 
-BISECTIONS = 12
-"""Halvings of the change factor when the caller's test fails (2⁻¹² of the step: finer than
-the IK's tolerance)."""
+BISECTIONS = 8
+"""Halvings of the change factor when the caller's test fails (to 2⁻⁸ of the step)."""
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from care_kb.control.controller import AUTONOMOUS_MAX_DISTANCE
+from care_kb.control.motion import AUTONOMOUS_MAX_DISTANCE
 from care_kb.control.safety import step_speeds
 from care_kb.robot.limits import IIWA_ACCELERATION
 from care_kb.sim._bullet import p

@@ -14,7 +14,7 @@ user's grip command, and the matching PDDL effects keep the KB in step.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -26,8 +26,11 @@ from care_kb.activity.executor import ActivityRunner, StepResult
 from care_kb.control.arbitration import Arbiter, ArbitrationParams, blend
 from care_kb.control.candidates import CandidateCache
 from care_kb.control.direct import direct_grip
+from care_kb.control.motion import IK_ACCEPT_POSITION as IK_ACCEPT_POSITION  # re-exported
+from care_kb.control.motion import IK_ACCEPT_ROTATION as IK_ACCEPT_ROTATION  # (evaluation.reach)
+from care_kb.control.motion import MotionControl
 from care_kb.control.report import CandidateReport, IntentionReport, StepReport
-from care_kb.control.safety import SafetyFilter, SafetyLimits, clamp_joint_step, frame_twist
+from care_kb.control.safety import SafetyFilter, SafetyLimits
 from care_kb.control.worldview import SimWorldView
 from care_kb.geometry import apply_twist
 from care_kb.inference import Belief, Candidate, IntentionEngine, Motion, PosteriorParams
@@ -41,17 +44,9 @@ Array = np.ndarray
 
 READ_BACK_PERIOD = 0.1
 """Seconds of simulated time between writes of the simulator's poses into the KB."""
-IK_ACCEPT_POSITION = 2e-3
-IK_ACCEPT_ROTATION = 2e-2
-"""A warm-started IK that stops short of its 1e-5 tolerance (near a joint limit or a
-singularity) is still followed when its best iterate is this close (m, rad): damped least
-squares tracks with a small residual, as a Cartesian controller would, instead of freezing."""
-STALL_MIN_STEP = 1e-4
-STALL_FRACTION = 0.1
-"""An approximate IK answer that moves the hand less than this fraction of a requested step
-(of at least ``STALL_MIN_STEP`` m) counts as a failure (:meth:`Controller._stalled`)."""
 MAX_JOINT_STEP = 0.05
-"""Largest joint motion (rad) in one step: the IK never jumps across the workspace."""
+"""The settle loop of :mod:`care_kb.evaluation.reach` moves each joint at most this far (rad)
+a step; the controller's own bound is the URDF's joint limits (:mod:`care_kb.robot.limits`)."""
 TOP_CANDIDATES = 3
 """How many ranked candidates (and posterior entries) a step report carries."""
 REENGAGE_DISTANCE = 0.03
@@ -68,7 +63,7 @@ class _Active:
     bindings: dict[str, str] = field(default_factory=dict)
 
 
-class Controller:
+class Controller(MotionControl):
     """One robot, one simulated world, one KB: ``step(twist, dt)`` moves them together."""
 
     def __init__(
@@ -92,9 +87,7 @@ class Controller:
         self.mode = mode
         self.limits = limits or SafetyLimits()
         self.command_filter = SafetyFilter(self.limits)
-        # What the constraints make of the command is limited, never rejected: a constraint
-        # may ask for a large turn (the grasp orientation), which the limits spread over steps.
-        self.frame_filter = SafetyFilter(replace(self.limits, max_command_norm=1e9))
+        self._init_motion(kb, sim, kinematics)
         kb.prepare_validation()  # a completed activity's KB transaction is checked mid-run
         self.view = SimWorldView(sim)
         self.ranking = CandidateCache(engine)
@@ -144,9 +137,15 @@ class Controller:
         else:
             target = commanded
         t3 = clock()
-        target = self._limit_frame(target, dt, events)
-        if not self._move_to(target, events, hold=result is None) and result is not None:
-            self._yield_to_user(commanded, events)
+        autonomous = self._autonomous_segment(result, events)
+        if self.command_filter.idle and not autonomous:
+            self._stop(dt, events)  # a zero command moves nothing: the arm brakes to rest
+        else:
+            target = self._limit_frame(target, dt, events)
+            if not self._move_to(target, dt, events, hold=result is None) and result is not None:
+                self._yield_to_user(commanded, dt, events)
+            if autonomous:
+                self._bound_autonomous(events)
         t4, c4 = clock(), cpu()
         if result is not None:
             self._run_skills(result, events)
@@ -321,64 +320,6 @@ class Controller:
             active = _Active(action, ActivityRunner(activity, bindings, self.context), bindings)
             self._runners[action] = active
         return active
-
-    def _limit_frame(self, target: Array, dt: float, events: list[dict[str, Any]]) -> Array:
-        twist = frame_twist(self.ee, target, dt)
-        limited, frame_events = self.frame_filter.filter(twist, dt, self.t)
-        events += [e.to_dict() for e in frame_events if e.kind != "deadman_hold"]
-        frame = apply_twist(self.ee, limited, dt)
-        frame, clamp_events = self.frame_filter.clamp_to_workspace(frame, self.t)
-        events += [e.to_dict() for e in clamp_events]
-        return frame
-
-    def _yield_to_user(self, commanded: Array, events: list[dict[str, Any]]) -> None:
-        """The activity's frame is out of the arm's reach (IK failed): the user's own
-        translation, at the hand's current orientation, instead — else hold.
-
-        An arm pinned at a joint limit by a constraint's orientation (a wrist at 2.97 rad,
-        turned toward a side grasp) could not even back away while the constraint kept asking
-        for the same turn: holding made it stuck for good. Moving as the user commands, without
-        the turn, lets them back off and come in again."""
-        frame = np.array(self.ee, dtype=float)
-        frame[:3, 3] = commanded[:3, 3]
-        frame, clamp_events = self.frame_filter.clamp_to_workspace(frame, self.t)
-        events += [e.to_dict() for e in clamp_events]
-        if self._move_to(frame, events, hold=True):
-            events.append({"kind": "assistance_yielded", "t": self.t})
-
-    def _stalled(self, target: Array, q: Array) -> bool:
-        """Whether an approximate IK answer leaves the hand where it is: a joint at its limit
-        takes none of the requested motion, yet the residual stays within the 2 mm that an
-        approximate answer may have — followed, it would hold the hand there for good."""
-        wanted = target[:3, 3] - self.ee[:3, 3]
-        n = float(np.linalg.norm(wanted))
-        if n < STALL_MIN_STEP:
-            return False
-        got = self.kin.fk(clamp_joint_step(self.q, q, MAX_JOINT_STEP))[:3, 3] - self.ee[:3, 3]
-        return float(got @ wanted) < STALL_FRACTION * n * n
-
-    def _move_to(self, target: Array, events: list[dict[str, Any]], hold: bool = True) -> bool:
-        """Move the arm toward ``target`` by IK; False when the IK failed (an ``ik_failure``
-        event; with ``hold`` the safety layer holds the arm)."""
-        if bool((np.abs(target - self.ee) <= 1e-12 + 1e-5 * np.abs(self.ee)).all()):
-            return True  # np.allclose(target, ee, atol=1e-12) for finite frames, without its overhead
-        result = self.kin.ik(target, seed=self.q, restarts=False)
-        close_enough = (result.position_error <= IK_ACCEPT_POSITION
-                        and result.rotation_error <= IK_ACCEPT_ROTATION)
-        if not result.success and close_enough and not self._stalled(target, result.q):
-            events.append({"kind": "ik_approximate", "t": self.t,
-                           "position_error": float(result.position_error)})
-        elif not result.success:
-            if hold:
-                self.command_filter.hold(self.t, "ik_failure")
-            events.append({"kind": "ik_failure", "t": self.t, "message": result.message,
-                           "position_error": float(result.position_error)})
-            return False
-        q = clamp_joint_step(self.q, result.q, MAX_JOINT_STEP)
-        self.sim.set_joint_targets(q)
-        self.q = q
-        self.ee = self.kin.fk_reached(q, result)
-        return True
 
     # ------------------------------------------------------------------- skills
     def _run_skills(self, result: StepResult, events: list[dict[str, Any]]) -> None:

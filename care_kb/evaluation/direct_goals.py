@@ -44,6 +44,9 @@ from .operator import DirectGoal
 Array = np.ndarray
 Goal = Callable[[Observation], Array]
 
+POUR_HEIGHT = 0.20
+"""How far (m) above the bowl's pouring frame a direct-mode person holds the bottle's rim while
+tilting it: high enough that the upright bottle's base clears the bowl's wall and the desk."""
 POUR_TILT = math.radians(120.0)
 """How far a direct-mode person would tilt the bottle over the bowl, at most: they tilt toward
 it until the stream is steady, hold, and stop when they see the glass's worth in the bowl
@@ -176,12 +179,16 @@ def pour_goals(kb: KnowledgeBase) -> list[DirectGoal]:
     away = home[:3, 3] - bowl[:3, 3]
     away[2] = 0.0
     away /= np.linalg.norm(away)
-    # Upright beside the bowl, the rim 16 cm from the bowl's axis and 12 cm above the pouring
-    # frame: the bottle clears the bowl's wall.
-    beside = make_pose(np.eye(3), P + 0.16 * away + np.array([0.0, 0.0, 0.12]) - tool[:3, 3])
+    # Upright beside the bowl, the rim 16 cm from the bowl's axis and POUR_HEIGHT above the
+    # pouring frame: the bottle's base clears the bowl's wall. Then the rim over the bowl at that
+    # height, tilting about it: the person turns the bottle (slowly) and moves it (quickly) at
+    # once, so a rim lowered while the bottle is still upright would put its base into the desk
+    # (the motion safety's contact hold then stops the arm there).
+    lift = np.array([0.0, 0.0, POUR_HEIGHT])
+    beside = make_pose(np.eye(3), P + 0.16 * away + lift - tool[:3, 3])
     axis = pour_axis(beside, bowl, (bowl @ bowl_tool)[:3, 3])
-    upright_at_p = make_pose(np.eye(3), P - tool[:3, 3])
-    tilted = rotate_about_line(upright_at_p, P, axis, POUR_TILT)
+    over = P + lift
+    tilted = rotate_about_line(make_pose(np.eye(3), over - tool[:3, 3]), over, axis, POUR_TILT)
     goals += [
         _g(_object_to("bottle", beside), "beside bowl", True, tolerance=0.02, dwell=0.1),
         _g(steady_pour("bottle", _object_to("bottle", tilted), _object_to("bottle", beside),

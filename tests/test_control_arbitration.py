@@ -127,9 +127,10 @@ def test_sponge_session_starts_holding_down_means_place_and_sweeping_turns_it_in
 def test_no_flicker_between_two_cups() -> None:
     with Session.from_scene("two_cups_symmetric", seed=0) as s:
         cup = s.world.pose("cup_left")[:3, 3]
-        # 9 s: on the way the hand brushes the bottle and is held there (a contact hold, issue
-        # 16) until the noisy command takes it clear; at 9038ee5 it went through in 6 s
-        reports = run_toward(s, cup + [-0.12, 0.0, 0.05], 9.0, noise=0.3, seed=4)
+        # over the bottle, not through its top: the arm stops at what it may not touch (a
+        # contact hold, issue 16), and a straight line from the start brushes the bottle
+        reports = run_toward(s, cup + [-0.12, 0.0, 0.30], 4.0, noise=0.3, seed=4)
+        reports += run_toward(s, cup + [-0.12, 0.0, 0.05], 6.0, noise=0.3, seed=5)
         chosen = [e["action"] for r in reports for e in r.events if e["kind"] == "candidate"]
         assert chosen == ["(pick cup_left desk robot_arm)"], chosen
         assert reports[-1].activity == "(pick cup_left desk robot_arm)" and reports[-1].phase >= 1

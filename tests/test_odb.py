@@ -60,11 +60,11 @@ def test_activities_have_the_thesis_phases(kb: KnowledgeBase) -> None:
         assert indices == list(range(1, count + 1)), action
 
 
-def test_every_phase_but_a_final_release_has_a_phase_shift_and_typed_constraints(kb: KnowledgeBase) -> None:
+def test_every_phase_has_a_phase_shift_and_typed_constraints(kb: KnowledgeBase) -> None:
     for activity in kb.graph.subjects(RDF.type, CARE.Activity):
         for phase in kb.graph.objects(activity, CARE.phase):
             types = [kb.graph.value(c, CARE.constraintType) for c in kb.graph.objects(phase, CARE.constraint)]
-            assert types.count(CARE.PhaseShift) == 1, (activity, phase)
+            assert types.count(CARE.PhaseShift) >= 1, (activity, phase)  # all must pass to enter
             assert set(types) <= {CARE.PhaseShift, CARE.Geometric, CARE.EndEffector}
 
 

@@ -1,4 +1,4 @@
-"""The per-step shared-autonomy pipeline (DESIGN.md, "One control step").
+"""The per-step shared-autonomy pipeline (docs/architecture.md, "One control step").
 
     twist u → safety (reject, deadman, velocity, acceleration) → e' = e ⊕ u·dt
       → intention inference (graph query, ranking, command-history posterior, arbitration)

@@ -31,7 +31,7 @@ end-effector frame inside the workspace box; joint limits and singularity dampin
 (``care_kb.robot``); ``clamp_joint_step`` bounds per-step joint motion, and ``hold(now,
 reason)`` records a stop the caller made (e.g. the IK failed and the joints were kept).
 
-Where the command is a *frame* (after the activity constraints, DESIGN.md's hot path),
+Where the command is a *frame* (after the activity constraints, docs/architecture.md's hot path),
 ``limit_frame_speed(e, e'', dt, limits)`` scales the whole motion ``e → e''`` by one factor
 *along its screw* (:func:`screw_fraction`), so a turn about the bottle's frame or the wiper's
 edge stays a turn about that point, slower, when a speed limit binds — limiting translation

@@ -1,6 +1,6 @@
 """The facts the world shows: read off the simulator's geometry and liquid, never asserted.
 
-On read-back the KB follows the physical world (DESIGN.md, "Real time and the physical
+On read-back the KB follows the physical world (docs/architecture.md, "Real time and the physical
 world"). For the properties the ontology marks ``care:observed``:
 
 * ``care:on`` — a portable object not in the hand, standing upright (within

@@ -494,3 +494,15 @@ def test_runner_binds_its_args_at_the_start(kb):
     view = kinematic_view(kb, np.eye(4))
     runner, _ = runner_for(kb, "pick", ("bottle", "desk", "robot_arm"), view)
     assert runner.phase_count == 3 and runner.phase == 0
+
+
+def test_clear_of_raises_a_tilted_base_above_the_support_hand_checked():
+    # a bottle of radius 3.5 cm tilted 60°: its base circle's lowest point is r·sin 60° below
+    # its origin; with the origin 5 mm above the desk it would be 25 mm under it
+    F = make_pose(rot_x(math.radians(60.0)), [0.6, 0.0, 0.725])
+    out = pour.clear_of(F, 0.72, 0.035)
+    lowest = out[2, 3] - 0.035 * math.sin(math.radians(60.0))
+    assert lowest == pytest.approx(0.72 + pour.BASE_CLEARANCE)
+    assert np.allclose(out[:3, :3], F[:3, :3]) and np.allclose(out[:2, 3], F[:2, 3])
+    high = make_pose(rot_x(math.radians(60.0)), [0.6, 0.0, 0.9])
+    assert np.array_equal(pour.clear_of(high, 0.72, 0.035), high)  # clear already: unchanged

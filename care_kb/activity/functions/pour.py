@@ -60,6 +60,8 @@ MAX_POUR_TILT = math.radians(130.0)
 #: How far (rad) below the critical angle the source stays before it is over the target, and
 #: how far the user tilts back for the pour to have ended.
 END_MARGIN = math.radians(3.0)
+#: How far (m) above the support the target stands on a bottle's base is kept while it turns back.
+BASE_CLEARANCE = 0.01
 #: A pour has happened once this much (m³, 2 mL) has left the source.
 MIN_POURED = 2e-6
 #: The fraction of the stream's miss corrected each step, and the most (m) in one step.
@@ -118,6 +120,8 @@ def pour_rotate_toolframe(
     theta = pour_angle(commanded, current, F, Tc, pour_axis(t_b, Fc, Tc))
     theta = _limited(theta, tilt_angle(F), MAX_POUR_TILT)
     F2 = pour_phase2(F, tool.relative, Fc, Tc, theta)
+    if theta < 0.0:  # tilting back about the rim sweeps the base down: clear of the support
+        F2 = clear_of(F2, float(Fc[2, 3]), float(ctx.value(src.name, CARE.radius) or 0.0))
     liquid = ctx.liquid(src.name)
     if liquid is not None:
         goal_radius = float(ctx.value(args[2].name, CARE.mouthRadius) or ctx.value(args[2].name, CARE.radius))
@@ -188,7 +192,7 @@ def frame_above_toolframe(ctx: ActivityContext, args: Sequence[Any]) -> float:
 
 
 def _upright_finished(ctx: ActivityContext, args: Sequence[Any], current: Array) -> bool:
-    src, up = args
+    src, up, *_goal = args
     assert isinstance(up, UprightArg)
     return tilt_from_upright(src.world(ctx), up.up_local)[0] <= UPRIGHT_TOLERANCE
 
@@ -201,11 +205,29 @@ def return_upright(ctx: ActivityContext, args: Sequence[Any], commanded: Array, 
     the bottle frame instead — the phase-1 tilt reversed — swings the hand up by the bottle's
     length and often out of the arm's reach: with the scripted operator it stalled 3 of 8
     pours. The heading is kept. Autonomous; ends upright."""
-    src, up = args
+    src, up, *goal = args
     assert isinstance(src, ObjectArg) and isinstance(up, UprightArg)
     F = src.world(ctx)
     angle, k = tilt_from_upright(F, up.up_local)
     if angle <= UPRIGHT_TOLERANCE:
         return np.array(current, dtype=float)
     g = grip(ctx, src.name, current)
-    return hand_for(rotate_about_line(F, current[:3, 3], k, min(angle, RETURN_STEP)), g)
+    F2 = rotate_about_line(F, current[:3, 3], k, min(angle, RETURN_STEP))
+    if goal:  # the target stands on the support below: the bottle's base stays clear of it
+        F2 = clear_of(F2, float(goal[0].world(ctx)[2, 3]), float(ctx.value(src.name, CARE.radius) or 0.0))
+    return hand_for(F2, g)
+
+
+def clear_of(F: Array, floor: float, radius: float) -> Array:
+    """``F`` raised, if need be, so that the lowest point of its base (a circle of ``radius``
+    about its origin, ⟂ its z axis) is :data:`BASE_CLEARANCE` above ``floor``: turned upright
+    about the hand or tilted back about its rim, a bottle held low sweeps its base down, and
+    the arm stops at a support it may not touch (issue 16's contact hold)."""
+    az = float(F[2, 2])
+    lowest = float(F[2, 3]) - radius * math.sqrt(max(0.0, 1.0 - az * az))
+    deficit = floor + BASE_CLEARANCE - lowest
+    if deficit <= 0.0:
+        return F
+    out = np.array(F, dtype=float)
+    out[2, 3] += deficit
+    return out

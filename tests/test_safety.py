@@ -11,7 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from care_kb.control.safety import SafetyFilter, SafetyLimits, clamp_joint_step, frame_twist
+from care_kb.control.frame_motion import clamp_joint_step, frame_twist
+from care_kb.control.safety import SafetyFilter, SafetyLimits
 
 LIM = SafetyLimits(
     max_linear_velocity=0.2,

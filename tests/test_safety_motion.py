@@ -14,7 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from care_kb.control.audit import MotionAudit
-from care_kb.control.safety import SafetyLimits, limit_frame_speed, screw_fraction, step_speeds
+from care_kb.control.frame_motion import limit_frame_speed, screw_fraction, step_speeds
+from care_kb.control.safety import SafetyLimits
 from care_kb.control.session import Session
 from care_kb.errors import UserError
 from care_kb.geometry import rotate_about_line

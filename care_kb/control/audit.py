@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from care_kb.control.frame_motion import step_speeds
 from care_kb.control.motion import AUTONOMOUS_MAX_DISTANCE
-from care_kb.control.safety import step_speeds
 from care_kb.robot.limits import IIWA_ACCELERATION
 from care_kb.sim._bullet import p
 from care_kb.sim.contacts import ARM_TOUCH, HELD_PRESS, PRESS_LIMIT, SLIDE_TOLERANCE

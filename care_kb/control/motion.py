@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from care_kb.activity.executor import StepResult
-from care_kb.control.safety import SafetyFilter, SafetyLimits, limit_frame_speed, step_speeds
+from care_kb.control.frame_motion import limit_frame_speed, step_speeds
+from care_kb.control.safety import SafetyFilter, SafetyLimits
 from care_kb.geometry import rotation_angle
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.robot import Kinematics
@@ -112,7 +113,7 @@ class MotionControl:
 
     def _limit_frame(self, target: Array, dt: float, events: list[dict[str, Any]]) -> Array:
         """The frame to move to this step: ``target`` moved back along its screw motion from the
-        hand until the hand's speed limits hold (:func:`~care_kb.control.safety.limit_frame_speed`:
+        hand until the hand's speed limits hold (:func:`~care_kb.control.frame_motion.limit_frame_speed`:
         a turn about the bottle's frame stays one, slower), then into the workspace box."""
         frame, fraction = limit_frame_speed(self.ee, target, dt, self.frame_limits)
         bound = ("frame_speed",) if fraction < 1.0 else ()

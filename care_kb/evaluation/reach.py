@@ -22,7 +22,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from care_kb.control.controller import IK_ACCEPT_POSITION, IK_ACCEPT_ROTATION, MAX_JOINT_STEP
-from care_kb.control.safety import clamp_joint_step
+from care_kb.control.frame_motion import clamp_joint_step
 from care_kb.control.session import start_configuration
 from care_kb.geometry import rodrigues, rotation_vector
 from care_kb.robot import IKOptions, Kinematics, load_robot

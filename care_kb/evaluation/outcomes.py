@@ -34,9 +34,10 @@ import numpy as np
 
 from care_kb.control.tasks import GLASS, PLACED_WITHIN, pick_place_spot
 from care_kb.errors import UserError
+from care_kb.geometry import tilt_angle
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.kb.placement import roi_plane
-from care_kb.sim.world_facts import resting_on, supports_of, tilt_of
+from care_kb.sim.world_facts import resting_on, supports_of
 
 Array = np.ndarray
 
@@ -160,7 +161,7 @@ class PourJudge(Judge):
 
     def update(self, sim: Any) -> None:
         liquids = self._liquids = sim.liquids
-        self.max_tilt = max(self.max_tilt, tilt_of(sim.object_pose(self.source)))
+        self.max_tilt = max(self.max_tilt, tilt_angle(sim.object_pose(self.source)))
         flow = liquids.flowing(self.source)
         if flow > 0.0:
             now = self.steps * self.dt

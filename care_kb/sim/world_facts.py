@@ -34,6 +34,7 @@ import numpy as np
 from rdflib import RDF, RDFS, BNode, Literal, URIRef
 from rdflib.namespace import XSD
 
+from care_kb.geometry import tilt_angle
 from care_kb.kb import CARE, WORLD, KnowledgeBase
 from care_kb.kb.placement import RoiPlane, roi_plane
 from care_kb.sim.liquid import Liquids, Spill
@@ -80,14 +81,9 @@ def floor_of(kb: KnowledgeBase) -> str | None:
     return floors[0] if floors else None
 
 
-def tilt_of(T: Array) -> float:
-    """The angle (rad) between an object's z axis and world up."""
-    return math.acos(max(-1.0, min(1.0, float(T[2, 2]))))
-
-
 def resting_on(T: Array, planes: Iterable[RoiPlane], floor: str | None) -> str | None:
     """What an upright object with frame ``T`` stands on (see the module docstring)."""
-    if tilt_of(T) > TIPPED_ANGLE:
+    if tilt_angle(T) > TIPPED_ANGLE:
         return None
     best: tuple[float, str] | None = None
     for plane in planes:
@@ -183,7 +179,7 @@ class FactObserver:
             T = poses.get(name)
             if T is None:
                 continue
-            tipped = held != name and tilt_of(T) > TIPPED_ANGLE
+            tipped = held != name and tilt_angle(T) > TIPPED_ANGLE
             on = None if held == name or tipped else resting_on(T, self._planes, self._floor)
             rows.append((name, on, tipped))
         liquids = self.liquids
@@ -225,7 +221,7 @@ def observed_changes(kb: KnowledgeBase, world: PhysicalWorld, liquids: Liquids |
         T = poses[name] if poses is not None else world.object_pose(name)
         iri = WORLD[name]
         in_hand = held == name
-        tipped = not in_hand and tilt_of(T) > TIPPED_ANGLE
+        tipped = not in_hand and tilt_angle(T) > TIPPED_ANGLE
         on = None if in_hand or tipped else resting_on(T, planes, floor)
         make(iri, CARE.on, None if on is None else WORLD[on])
         make(iri, CARE.tipped, Literal(True) if tipped else None)

@@ -122,3 +122,14 @@ def test_pouring_into_the_bowl_fills_it_in_the_kb() -> None:
     assert kb.value("bowl", CARE.filled) == kb.iri("water") and kb.value("bowl", CARE.empty) is False
     assert float(kb.value("bowl", CARE.volume)) == pytest.approx(inside, abs=1e-8)
     assert sim.liquids.spilled == 0.0
+
+
+@pytest.mark.parametrize("dt", [float("nan"), -0.01, float("inf")])
+def test_advance_refuses_a_bad_dt_and_changes_nothing(dt: float) -> None:
+    kb = KnowledgeBase.from_scene("pouring")
+    with Executor(kb, mode="kinematic") as sim:
+        before = (sim.time, sim.object_pose("bottle").copy(), sim.liquids.volume("bottle"))
+        with pytest.raises(ValueError, match="dt must be a finite number of seconds >= 0"):
+            sim.advance(dt)
+        assert sim.time == before[0] and sim.liquids.volume("bottle") == before[2]
+        assert np.array_equal(sim.object_pose("bottle"), before[1])

@@ -29,7 +29,7 @@ policy to blend into the user's, as a function of the confidence. Here:
   and a lift or a return upright must finish. End-effector constraints (bind, release) are
   discrete and never blended. **Letting go** of the held object waits for full confidence
   (``full``) while another use of it could engage right there (the sponge at the table: wipe
-  it, or put it down; ``Controller._may_let_go``): a release cannot be taken at half
+  it, or put it down; ``Engagement.may_let_go``): a release cannot be taken at half
   strength, a wrong one costs a new pick, and holding on a moment longer costs the user
   nothing — the history decides once the sponge moves along the table or presses on into it
   (the argument of Javdani et al.'s hindsight optimisation: act where the action is good under

@@ -14,18 +14,16 @@ user's grip command, and the matching PDDL effects keep the KB in step.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from care_kb.activity import activity_for
-from care_kb.activity.args import bind_parameters
 from care_kb.activity.context import ActivityContext
-from care_kb.activity.executor import ActivityRunner, StepResult
-from care_kb.control.arbitration import Arbiter, ArbitrationParams, blend
+from care_kb.activity.executor import StepResult
+from care_kb.control.arbitration import ArbitrationParams, blend
 from care_kb.control.candidates import CandidateCache
 from care_kb.control.direct import direct_grip
+from care_kb.control.engagement import Active, Engagement
 from care_kb.control.motion import IK_ACCEPT_POSITION as IK_ACCEPT_POSITION  # re-exported
 from care_kb.control.motion import IK_ACCEPT_ROTATION as IK_ACCEPT_ROTATION  # (evaluation.reach)
 from care_kb.control.motion import MotionControl
@@ -34,11 +32,11 @@ from care_kb.control.safety import SafetyFilter, SafetyLimits
 from care_kb.control.worldview import SimWorldView
 from care_kb.geometry import apply_twist
 from care_kb.inference import Belief, Candidate, IntentionEngine, Motion, PosteriorParams
-from care_kb.inference.posterior import key_of
+from care_kb.inference.posterior import IntentionPosterior
 from care_kb.kb import KnowledgeBase
 from care_kb.robot import Kinematics
 from care_kb.sim.executor import Executor
-from care_kb.symbolic import GroundAction, apply_effects
+from care_kb.symbolic import apply_effects
 
 Array = np.ndarray
 
@@ -49,18 +47,6 @@ MAX_JOINT_STEP = 0.05
 a step; the controller's own bound is the URDF's joint limits (:mod:`care_kb.robot.limits`)."""
 TOP_CANDIDATES = 3
 """How many ranked candidates (and posterior entries) a step report carries."""
-REENGAGE_DISTANCE = 0.03
-"""After an activity completes, the hand moves this far (m) before another one may engage."""
-CANDIDATES_TRIED = 4
-"""How many of the nearest candidates (with the selected one's focus) may stand in for a
-selected one that cannot engage."""
-
-
-@dataclass
-class _Active:
-    action: GroundAction
-    runner: ActivityRunner
-    bindings: dict[str, str] = field(default_factory=dict)
 
 
 class Controller(MotionControl):
@@ -95,19 +81,28 @@ class Controller(MotionControl):
         self.q = sim.joint_positions()
         self.ee = self.kin.fk(self.q)
         self.t = 0.0
-        self.active: _Active | None = None
-        self.posterior = engine.posterior(posterior)
-        self.arbiter = Arbiter(arbitration)
-        self.belief = Belief()
+        self.engagement = Engagement(kb, self.context, engine, lambda: sim.bound,
+                                     posterior=posterior, arbitration=arbitration)
         self.assistance = 0.0
-        self._runners: dict[GroundAction, _Active] = {}
-        self._rest_point: Array | None = None
         self._last_read_back = 0.0
         self.completed: list[str] = []
         self.timings: dict[str, float] = {}
         """Seconds spent in each stage of the last step (benchmarks/step.py reports them), wall
         clock; ``pipeline_cpu`` is the pipeline's CPU time in this thread, which time spent
         preempted on a shared machine does not inflate."""
+
+    @property
+    def active(self) -> Active | None:
+        """The candidate the assistance serves now (engaged once its runner's phase is > 0)."""
+        return self.engagement.active
+
+    @property
+    def posterior(self) -> IntentionPosterior:
+        return self.engagement.posterior
+
+    @property
+    def belief(self) -> Belief:
+        return self.engagement.belief
 
     # ------------------------------------------------------------------- stepping
     def step(self, twist: Any, dt: float, grip: bool | None = None) -> StepReport:
@@ -132,7 +127,7 @@ class Controller(MotionControl):
                 if self.active is not None:
                     active = self.active
                     result = active.runner.step(
-                        commanded, self.ee, lambda: self._may_let_go(active.action, candidates))
+                        commanded, self.ee, lambda: self.engagement.may_let_go(active.action, candidates))
                     target = self._blend(commanded, result)
         else:
             target = commanded
@@ -165,161 +160,22 @@ class Controller(MotionControl):
         return self._report(u, commanded, candidates, result, events)
 
     def _choose(self, events: list[dict[str, Any]], commanded: Array, dt: float) -> list[Candidate]:
-        """Infer the activity (thesis 4.1, 4.3, 6.2.2): which candidate the assistance serves.
-
-        The feasible candidates come from the graph, ranked by the distance to their focus
-        (a :class:`~care_kb.control.candidates.CandidateCache`: recomputed only when the KB or
-        the reference point changed). The posterior over them is updated with this step's
-        commanded motion (:mod:`care_kb.inference.posterior`), and the arbiter selects its top
-        candidate with hysteresis (:mod:`care_kb.control.arbitration`); the selected activity
-        becomes active and engages when its own first phase test passes — so a bottle carried
-        over the desk toward the bowl is not taken for "place it", and the inference does not
-        flicker between two cups.
-
-        An engaged activity stays until it completes or cancels — by its own phase shifts (the
-        user moved away), or, while still in its first phase and unlatched, when the arbiter's
-        selection moves off it (the posterior turned to another candidate or away from it). Past
-        its first phase it stays even
-        if its candidate drops out of the feasible set meanwhile (a geometric precondition
-        evaluated for the hand's current pose). Right after an activity that leaves the hand
-        empty completes, none engages until the hand has moved :data:`REENGAGE_DISTANCE` away:
-        the hand that just let go of the bottle, still at its grasp, must not take it again.
-        """
+        """The feasible candidates, ranked by the distance to their focus (a
+        :class:`~care_kb.control.candidates.CandidateCache`: recomputed only when the KB or the
+        reference point changed), and the one the assistance serves
+        (:meth:`~care_kb.control.engagement.Engagement.choose`)."""
         candidates = self.ranking.candidates(self.ee[:3, 3])
         held = self.sim.bound
         motion = Motion(self.ee, commanded, held, self.view.pose(held) if held is not None else None)
-        belief = self.belief = self.posterior.update(candidates, motion, dt)
-        selected = self.arbiter.update(belief)
-        active = self.active
-        if active is not None and active.runner.phase > 0:
-            runner = active.runner
-            elsewhere = selected is not None and key_of(selected) != key_of(active.action)
-            free = not runner.latched and not runner.pending
-            turned_away = free and (
-                # first phase: the selection moved off it (to another activity that can engage
-                # now, or to none) — the user cancels by heading elsewhere;
-                (runner.phase == 1
-                 and any(key_of(c.action) == key_of(active.action) for c in candidates)
-                 and (selected is None or (elsewhere and self._can_engage(selected))))
-                # later phases, nothing done yet: only a confident switch (the posterior at
-                # the arbiter's ``full``) to an activity that can engage — the hand passed over
-                # the bowl's rim on its way to the bottle. Not at ``engage``: with the bowl
-                # right behind the bottle the posterior crosses 0.6 to and fro on the way in,
-                # and each cancelled fixture turned the hand (it knocked the bottle over).
-                or (runner.phase > 1 and elsewhere and selected is not None
-                    and belief.probability(selected) >= self.arbiter.params.full
-                    and self._can_engage(selected)))
-            if not turned_away:
-                self.arbiter.keep(active.action)
-                return candidates
-            events.append({"kind": "activity_cancelled", "t": self.t, "action": str(active.action),
-                           "reason": "posterior"})
-            self._runners.pop(active.action, None)
-            self.active = None
-        if self._rest_point is not None:
-            if float(np.linalg.norm(self.ee[:3, 3] - self._rest_point)) < REENGAGE_DISTANCE:
-                self.active = None
-                return candidates
-            self._rest_point = None
-        chosen = self._runner_for(self._engageable(selected, belief, candidates)) \
-            if selected is not None else None
-        if chosen is not None and (self.active is None or chosen.action != self.active.action):
-            events.append({"kind": "candidate", "t": self.t, "action": str(chosen.action),
-                           "p": round(belief.probability(chosen.action), 4)})
-        self.active = chosen
+        self.engagement.choose(candidates, motion, self.ee, self.t, dt, events)
         return candidates
 
-    def _can_engage(self, action: GroundAction | None) -> bool:
-        return action is not None and self._runner_for(action).runner.ready()
-
-    def _puts_down(self, action: GroundAction, held: str | None) -> bool:
-        """Whether ``action`` puts down what the hand holds (its activity's subject is the held
-        object and it ends in a release): lowering a held wiper onto the table may be taken
-        for wiping the window next to it by the command history, but a put-down that can
-        engage — the object 8 cm above a support — is what the hand is doing."""
-        return self._uses(action, held) and self._runner_for(action).runner.releases()
-
-    def _may_let_go(self, action: GroundAction, candidates: list[Candidate]) -> bool:
-        """Whether the active put-down may let go of the held object now: at full confidence
-        (the arbiter's ``full``, where the blend reaches full strength), or when no other use of
-        the held object could engage here — a release is a discrete step, not to be taken at
-        half strength, and undoing it is a new pick.
-
-        Thesis 6.2.2's ambiguity ends at the table: the sponge comes down to it whether the user
-        means to wipe it or put the sponge down, and the history tells them apart only once the
-        sponge is on it (pressing on, or moving along it). Another activity of the held object
-        that could engage right here (wiping this table) is such a rival; one that could not
-        (wiping the window the hand is not at) is not, and does not hold the release.
-        """
-        if self.belief.probability(action) >= self.arbiter.params.full:
-            return True
-        held = self.sim.bound
-        key = key_of(action)
-        return not any(key_of(c.action) != key and self._uses(c.action, held) and self._can_engage(c.action)
-                       for c in candidates[:CANDIDATES_TRIED])
-
-    def _uses(self, action: GroundAction, held: str | None) -> bool:
-        """Whether ``action``'s activity has the held object as its subject."""
-        if held is None:
-            return False
-        runner = self._runner_for(action).runner
-        return runner.activity is not None and runner.bindings.get(runner.activity.subject) == held
-
-    def _engageable(self, selected: GroundAction, belief: Belief,
-                    candidates: list[Candidate]) -> GroundAction:
-        """The selected action, or — when it cannot engage now and another plausible one
-        (probability at least the arbiter's ``release``) *with the same focus* can — the most
-        probable of those.
-
-        Thesis 6.2.2's ambiguity: a wiper lowered onto the table may mean "wipe the table" or
-        "put it down", and the command history cannot tell them apart on the way down (both
-        head for the table). Place engages 8 cm above the surface, wipe only in contact: the
-        activity that can act now is served, as the thesis's closest-feasible rule would, and
-        it lets go of nothing until the posterior is sure (:meth:`_may_let_go`). Only
-        for the same focus: another object's activity that can engage is not what the user is
-        heading for (the bottle within reach while they head for the cup behind it) — serving
-        it would bring back the closest-object rule's mistake the posterior is there to avoid —
-        and for putting the held object down (:meth:`_puts_down`).
-        """
-        if self._can_engage(selected):
-            return selected
-        key = key_of(selected)
-        focus = next((c.focus for c in candidates if key_of(c.action) == key), None)
-        floor = self.arbiter.params.release
-        held = self.sim.bound
-        plausible = sorted((c for c in candidates[:CANDIDATES_TRIED]
-                            if (c.focus == focus or self._puts_down(c.action, held))
-                            and belief.probability(c.action) >= floor),
-                           key=lambda c: -belief.probability(c.action))
-        for candidate in plausible:
-            if self._can_engage(candidate.action):
-                self.arbiter.keep(candidate.action)
-                return candidate.action
-        return selected
-
     def _blend(self, commanded: Array, result: StepResult) -> Array:
-        """The activity's frame blended into the user's by the confidence (arbitration): only in
-        an unlatched first phase that holds no motion for a skill; full strength otherwise."""
-        assert self.active is not None
-        runner = self.active.runner
+        """The activity's frame blended into the user's by the confidence (arbitration)."""
         if result.phase == 0:
             return result.frame
-        alpha = 1.0
-        if result.phase == 1 and not runner.latched and not result.skills and not runner.pending:
-            p = self.belief.probability(self.active.action)
-            if p > 0.0:  # an engaged candidate gone from the feasible set keeps full strength
-                alpha = self.arbiter.strength(p)
-        self.assistance = alpha
+        alpha = self.assistance = self.engagement.strength(result)
         return blend(commanded, result.frame, alpha) if alpha < 1.0 else result.frame
-
-    def _runner_for(self, action: GroundAction) -> _Active:
-        active = self._runners.get(action)
-        if active is None or active.runner.cancelled or active.runner.done:
-            activity = activity_for(self.kb, action.name, action.args)
-            bindings = bind_parameters(action)
-            active = _Active(action, ActivityRunner(activity, bindings, self.context), bindings)
-            self._runners[action] = active
-        return active
 
     # ------------------------------------------------------------------- skills
     def _run_skills(self, result: StepResult, events: list[dict[str, Any]]) -> None:
@@ -344,15 +200,10 @@ class Controller(MotionControl):
             self._last_read_back = self.t
             self.completed.append(str(action))
             events.append({"kind": "activity_done", "t": self.t, "action": str(action)})
-            self.active = None
-            self._runners.clear()  # the world changed: the candidates are new
-            self.arbiter.reset()
-            if self.sim.bound is None:  # the hand just let go: do not take it again at once
-                self._rest_point = self.ee[:3, 3].copy()
+            self.engagement.completed(self.ee)
         elif result.cancelled:
             events.append({"kind": "activity_cancelled", "t": self.t, "action": str(action)})
-            self._runners.pop(action, None)
-            self.active = None
+            self.engagement.cancelled(action)
 
     # -------------------------------------------------------------- direct mode
     def _direct_grip(self, grip: bool, events: list[dict[str, Any]]) -> None:

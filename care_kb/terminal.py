@@ -43,6 +43,8 @@ def status_fields(report: StepReport, simulated: bool, manipulator: str | None =
         fields.append(f"{shown} [{report.phase} {report.phase_label}]".replace(" ]", "]"))
     else:
         fields.append("no activity")
+    if report.out_of_reach:
+        fields.append(f"out of reach: {short(report.out_of_reach.split(' phase ')[0], manipulator)} (yours)")
     if report.posterior:
         others = [f"{short(c.action, manipulator)} {c.probability:.2f}"
                   for c in report.posterior if c.action != report.activity]

@@ -104,7 +104,7 @@ def test_zero_command_during_return_upright_still_finishes():
     assert np.allclose(view.frame("ee")[:3, 3], hand, atol=1e-9)  # turned about the hand
 
 
-def test_place_back_on_the_desk_releases_within_a_centimetre():
+def test_place_back_on_the_desk_releases_when_the_bottle_rests_on_it():
     kb = pouring_kb()
     view = holding(kb, "bottle", translation([0.55, -0.15, 0.90]))
     runner, _ = runner_for(kb, "place", ("bottle", "desk", "robot_arm"), view)
@@ -112,11 +112,13 @@ def test_place_back_on_the_desk_releases_within_a_centimetre():
     assert [r.skills for r in results if r.skills] == [(Skill("release", "bottle"),)]
     assert results[-1].done
     assert view.held() is None
-    assert 0.72 <= view.pose("bottle")[2, 3] < 0.73
+    # a kinematic view knows frames only: resting = the bottle's base (its frame) within the
+    # 2 mm contact margin of the desk top at 0.72 m; 4 mm steps from 0.90 m reach 0.720 exactly
+    assert view.pose("bottle")[2, 3] == pytest.approx(0.72, abs=0.002)
 
 
 def test_a_put_down_lets_go_only_of_an_upright_object():
-    """The release phase's tilt test: a bottle at the desk, 5 mm above its top, tilted 30°,
+    """The release phase's tilt test: a bottle resting on the desk (1 mm above its top), tilted 30°,
     is not let go (it would fall over and spill); upright, it is."""
     from care_kb.activity.args import resolve_args
     from care_kb.activity.model import ConstraintType
@@ -124,7 +126,7 @@ def test_a_put_down_lets_go_only_of_an_upright_object():
 
     kb = pouring_kb()
     for angle, releases in ((math.radians(30.0), False), (0.0, True)):
-        pose = make_pose(rot_y(angle)[:3, :3], [0.55, -0.15, 0.725])
+        pose = make_pose(rot_y(angle)[:3, :3], [0.55, -0.15, 0.721])
         view = holding(kb, "bottle", pose)
         runner, ctx = runner_for(kb, "place", ("bottle", "desk", "robot_arm"), view)
         phases = resolve_args(ctx, runner.activity, runner.bindings)
@@ -180,7 +182,7 @@ def test_a_class_written_only_in_turtle_is_picked_and_placed():
     drive(runner, view, along([0, 1, 0]), 10)
     results = drive(runner, view, along([0, 0, -1], 0.004), 200)
     assert results[-1].done and view.held() is None
-    assert 0.72 <= view.pose("mug")[2, 3] < 0.73
+    assert view.pose("mug")[2, 3] == pytest.approx(0.72, abs=0.002)  # resting on the desk
 
 
 def test_open_the_drawer_then_release():
@@ -313,14 +315,14 @@ def test_a_held_release_waits_for_may_let_go_and_is_asked_only_at_the_release():
 
     down = along([0, 0, -1], 0.004)
     results = []
-    for _ in range(44):  # 18 cm above the desk, 4 mm a step: within its 1 cm from the 43rd
+    for _ in range(46):  # 18 cm above the desk, 4 mm a step: resting on it from the 45th
         current = view.frame("ee")
-        res = runner.step(down(current), current, may_let_go)
+        res = runner.step(down(current), current, lambda index: may_let_go())
         results.append(res)
         view.set_frames(res.frame)
     assert not any(r.skills for r in results) and runner.phase == 1  # held in the carry phase
-    assert asked and all(z < 0.73 for z in asked)  # asked only within the release's 1 cm
+    assert asked and all(z < 0.722 for z in asked)  # asked only once it rests on the desk
     allowed = True
     current = view.frame("ee")
-    res = runner.step(current, current, may_let_go)
+    res = runner.step(current, current, lambda index: may_let_go())
     assert res.skills == (Skill("release", "bottle"),) and runner.phase == 2

@@ -152,11 +152,11 @@ def test_a_put_down_lets_go_only_once_the_posterior_is_sure_the_sponge_is_not_fo
 
         monkeypatch.setattr(s.controller.posterior, "update", held_belief)
         start = s.sim.object_pose("sponge")[:3, 3]
-        reports = run_toward(s, np.array([start[0], start[1], 0.72 - 0.005]), 4.0)
+        reports = run_toward(s, np.array([start[0], start[1], 0.72 - 0.02]), 4.0)
         on_table = [r for r in reports if s.sim.bound and r.activity == str(place)]
         assert reports[-1].activity == str(place) and reports[-1].phase == 1  # engaged, held
         assert s.sim.bound == "sponge" and on_table
-        assert s.sim.object_pose("sponge")[2, 3] < 0.72 + 0.01  # within the release's 1 cm
+        assert -0.002 < s.sim.gap("sponge", "table") <= 0.002  # resting on the table, not in it
         p_place = 0.95
         done = [s.step([0.0] * 6, DT) for _ in range(100)]
         assert done[0].phase == 2 and any(e["kind"] == "skill" for e in done[0].events)  # at once

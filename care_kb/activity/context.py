@@ -160,6 +160,14 @@ class ActivityContext:
         read = getattr(self.world, "liquid", None)
         return None if read is None else read(name)
 
+    def gap(self, a: str, b: str) -> float | None:
+        """The clearance (m) between two objects' shapes (≤ 0: touching), when the view knows
+        their shapes (an optional capability of a :class:`WorldView`: ``gap(a, b)``, the
+        simulator's); None when it does not (a KB-backed view knows frames only)."""
+        measure = getattr(self.world, "gap", None)
+        gap = None if measure is None else measure(a, b)
+        return None if gap is None else float(gap)
+
     # ------------------------------------------------------------ class data (cached)
     def class_data(self, name: str, key: str, read: Any) -> Any:
         """``read()`` once per (instance, key); later calls return the cached value."""

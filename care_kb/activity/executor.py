@@ -21,9 +21,14 @@ the skills to run:
 * **end-effector** constraints emit their skills once, when their phase is entered; all
   motion is held (the current frame is returned) until the executor reports every skill done
   with :meth:`ActivityRunner.skill_done`. Geometric constraints of the same phase run after.
-  A phase that lets go of the held object (a ``release``) is entered only when the caller's
-  ``may_let_go`` says so (asked then, not every step): the controller holds a put-down while
-  the command history still says the user may mean to keep the object (wipe with it).
+  Every phase after the first is entered only when the caller's ``may_enter(index)`` says so
+  (asked then, not every step): the controller commits to a full-strength fixture or a grasp
+  only when the command history is sure the user means it, and holds a put-down while it
+  still says the user may mean to keep the object (wipe with it).
+* **hysteresis**: given the time (``now``), a phase change that reverses the one before it
+  (back to a phase just left, or out of one just entered) waits until :data:`PHASE_DWELL`
+  has passed since that change — a hand hovering at a phase's threshold does not flip the
+  phase, its constraints and the blend on every step.
 * **autonomous** geometric functions (the lift after a grasp, the return upright after
   pouring; see :func:`~care_kb.activity.functions.common.autonomous`) move on under a zero
   command and stop at their end.
@@ -50,7 +55,11 @@ from care_kb.geometry import orthonormalize, rodrigues, rotation_vector
 
 Array = np.ndarray
 
-__all__ = ["ActivityRunner", "Skill", "StepResult", "apply_range"]
+__all__ = ["PHASE_DWELL", "ActivityRunner", "Skill", "StepResult", "apply_range"]
+
+PHASE_DWELL = 0.5
+"""Seconds a phase change stands before one reversing it may follow (issue 18: no phase flips
+back and forth within half a second)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,6 +134,10 @@ class ActivityRunner:
         self.world_changed = False
         self._autonomous_started = False
         self._state: dict[int, _PhaseState] = {}
+        self.held_at_release = False
+        """This step the next phase, a release, was ready but ``may_enter`` held it."""
+        self._changed_at = -float("inf")
+        self._direction = 0  # +1: the last change entered a later phase, −1: fell back
 
     # ------------------------------------------------------------------- queries
     @property
@@ -162,9 +175,9 @@ class ActivityRunner:
 
     def releases(self) -> bool:
         """Whether the activity lets go of what the hand holds (an end-effector ``release``)."""
-        return any(self._releases_in(i) for i in range(1, len(self._phases) + 1))
+        return any(self.releases_in(i) for i in range(1, len(self._phases) + 1))
 
-    def _releases_in(self, index: int) -> bool:
+    def releases_in(self, index: int) -> bool:
         return any(bc.constraint.function == "release" for bc in self._of(index, ConstraintType.END_EFFECTOR))
 
     def ready(self) -> bool:
@@ -190,31 +203,50 @@ class ActivityRunner:
         return StepResult(np.array(frame, dtype=float), skills, self.phase, self.done, self.cancelled,
                           label, autonomous)
 
-    def _update_phase(self, may_let_go: Callable[[], bool] | None) -> None:
+    def since_change(self, now: float) -> float:
+        """Seconds since the phase last changed (entered, fallen back, engaged)."""
+        return now - self._changed_at
+
+    def _may_reverse(self, direction: int, now: float | None) -> bool:
+        return now is None or direction == self._direction or now - self._changed_at >= PHASE_DWELL
+
+    def _changed(self, direction: int, now: float | None) -> None:
+        if now is not None:
+            self._changed_at, self._direction = now, direction
+
+    def _update_phase(self, may_enter: Callable[[int], bool] | None, now: float | None) -> None:
         n = len(self._phases)
         entered = False
+        self.held_at_release = False
         while self.phase < n and self._test(self.phase + 1):
-            if may_let_go is not None and self._releases_in(self.phase + 1) and not may_let_go():
-                break  # held before the release: the current phase goes on
+            if not entered and not self._may_reverse(+1, now):
+                break  # it fell back from there a moment ago: not in again yet
+            if self.phase >= 1 and may_enter is not None and not may_enter(self.phase + 1):
+                self.held_at_release = self.releases_in(self.phase + 1)
+                break  # held before it: the current phase goes on
             self.phase += 1
             entered = True
+        if entered:
+            self._changed(+1, now)
         if entered or self.phase == 0 or self.latched:
             return
-        if self._test(self.phase):
+        if self._test(self.phase) or not self._may_reverse(-1, now):
             return
         last = self.phase == n
         while self.phase > 0 and not self._test(self.phase):
             self.phase -= 1
+        self._changed(-1, now)
         if last and self._open_ended(n):
             self.done = True
         elif self.phase == 0:
             self.cancelled = True
 
     def step(self, commanded: Array, current: Array,
-             may_let_go: Callable[[], bool] | None = None) -> StepResult:
+             may_enter: Callable[[int], bool] | None = None, now: float | None = None) -> StepResult:
         """One control step: ``commanded`` is the user's frame ``e ⊕ u·dt``, ``current`` the
-        hand's frame now; returns the frame to send on and the skills to start. ``may_let_go``
-        (None: always) is asked before a phase that releases the held object is entered."""
+        hand's frame now; returns the frame to send on and the skills to start. ``may_enter``
+        (None: always) is asked before a phase after the first is entered; ``now`` (seconds,
+        None: no hysteresis) times the phase changes."""
         commanded = np.asarray(commanded, dtype=float)
         current = np.asarray(current, dtype=float)
         if self.done or self.cancelled or not self._phases:
@@ -222,7 +254,7 @@ class ActivityRunner:
         st = self._state.get(self.phase)
         if st is not None and st.pending:
             return self._result(current)  # hold all motion until the skills are done
-        self._update_phase(may_let_go)
+        self._update_phase(may_enter, now)
         if self.done or self.cancelled or self.phase == 0:
             return self._result(commanded)
         st = self._state.setdefault(self.phase, _PhaseState())

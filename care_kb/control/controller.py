@@ -23,7 +23,7 @@ from care_kb.activity.executor import StepResult
 from care_kb.control.arbitration import ArbitrationParams, blend
 from care_kb.control.candidates import CandidateCache
 from care_kb.control.direct import direct_grip
-from care_kb.control.engagement import Active, Engagement
+from care_kb.control.engagement import PROBE_PERIOD, Active, Engagement
 from care_kb.control.motion import IK_ACCEPT_POSITION as IK_ACCEPT_POSITION  # re-exported
 from care_kb.control.motion import IK_ACCEPT_ROTATION as IK_ACCEPT_ROTATION  # (evaluation.reach)
 from care_kb.control.motion import MotionControl
@@ -84,6 +84,7 @@ class Controller(MotionControl):
         self.engagement = Engagement(kb, self.context, engine, lambda: sim.bound,
                                      posterior=posterior, arbitration=arbitration)
         self.assistance = 0.0
+        self._last_probe = 0.0
         self._last_read_back = 0.0
         self.completed: list[str] = []
         self.timings: dict[str, float] = {}
@@ -127,18 +128,26 @@ class Controller(MotionControl):
                 if self.active is not None:
                     active = self.active
                     result = active.runner.step(
-                        commanded, self.ee, lambda: self.engagement.may_let_go(active.action, candidates))
+                        commanded, self.ee,
+                        lambda index: self.engagement.may_enter(active.action, index, candidates), now=self.t)
                     target = self._blend(commanded, result)
         else:
             target = commanded
         t3 = clock()
-        autonomous = self._autonomous_segment(result, events)
+        suspended = result is not None and not self._resumes(target, events)
+        autonomous = self._autonomous_segment(None if suspended else result, events)
         if self.command_filter.idle and not autonomous:
             self._stop(dt, events)  # a zero command moves nothing: the arm brakes to rest
+        elif suspended:
+            self._yield_to_user(commanded, dt, events)
         else:
             target = self._limit_frame(target, dt, events)
             if not self._move_to(target, dt, events, hold=result is None) and result is not None:
                 self._yield_to_user(commanded, dt, events)
+                if result.phase > 0 and self._out_of_reach(target, events) and self.active is None:
+                    result = None  # yielded and cancelled: nothing of it runs this step
+            elif result is not None and result.phase > 0:
+                self.engagement.reach.reached()
             if autonomous:
                 self._bound_autonomous(events)
         t4, c4 = clock(), cpu()
@@ -177,6 +186,34 @@ class Controller(MotionControl):
         alpha = self.assistance = self.engagement.strength(result)
         return blend(commanded, result.frame, alpha) if alpha < 1.0 else result.frame
 
+    # -------------------------------------------------------------------- reach
+    def _out_of_reach(self, target: Array, events: list[dict[str, Any]]) -> bool:
+        """The activity's frame was not reached this step; once that has lasted
+        :data:`~care_kb.control.engagement.OUT_OF_REACH_AFTER`, say so once and yield (True)."""
+        if self.active is None or not self.engagement.reach.failed(self.t):
+            return False
+        frame = self.engagement.out_of_reach(self.ee, self.t)
+        events.append({"kind": "out_of_reach", "t": self.t, "frame": frame,
+                       "position": [round(float(v), 4) for v in target[:3, 3]],
+                       "suspended": self.engagement.suspended is not None})
+        self._last_probe = self.t
+        return True
+
+    def _resumes(self, target: Array, events: list[dict[str, Any]]) -> bool:
+        """Whether the active activity's constraints move the hand this step: always, unless
+        it is suspended for reach — then its frame is tried (one silent IK solve) every
+        :data:`~care_kb.control.engagement.PROBE_PERIOD`, and it resumes once reachable."""
+        if self.engagement.suspended is None:
+            return True
+        if self.t - self._last_probe < PROBE_PERIOD:
+            return False
+        self._last_probe = self.t
+        if not self.kin.ik(target, seed=self.q, restarts=False).success:
+            return False
+        events.append({"kind": "reach_regained", "t": self.t, "frame": self.engagement.suspended})
+        self.engagement.resumed()
+        return True
+
     # ------------------------------------------------------------------- skills
     def _run_skills(self, result: StepResult, events: list[dict[str, Any]]) -> None:
         assert self.active is not None
@@ -203,7 +240,7 @@ class Controller(MotionControl):
             self.engagement.completed(self.ee)
         elif result.cancelled:
             events.append({"kind": "activity_cancelled", "t": self.t, "action": str(action)})
-            self.engagement.cancelled(action)
+            self.engagement.cancelled(action, self.t)
 
     # -------------------------------------------------------------- direct mode
     def _direct_grip(self, grip: bool, events: list[dict[str, Any]]) -> None:
@@ -235,6 +272,7 @@ class Controller(MotionControl):
             posterior=tuple(IntentionReport(str(a), p) for a, p in self.belief.items(TOP_CANDIDATES))
             if self.mode == "shared" else (),
             assistance=self.assistance,
+            out_of_reach=self.engagement.yielded if self.mode == "shared" else "",
         )
 
 

@@ -1,12 +1,32 @@
 """Engagement: which activity the assistance serves, when it engages, and when it lets go.
 
-The controller's step pipeline (:mod:`care_kb.control.controller`) asks this module three
-things: which candidate is active this step (:meth:`Engagement.choose`), how strongly its frame
-is blended into the user's (:meth:`Engagement.strength`), and whether a discrete hand step may be
-taken now (:meth:`Engagement.may_let_go`). It keeps the state those answers depend on — the
-command-history posterior, the arbiter's selection, the runner of each candidate — and is told
-when an activity ends (:meth:`Engagement.completed`, :meth:`Engagement.cancelled`). It never
-moves the arm and never writes the KB.
+The controller's step pipeline (:mod:`care_kb.control.controller`) asks this module which
+candidate is active this step (:meth:`Engagement.choose`), how strongly its frame is blended
+into the user's (:meth:`Engagement.strength`), and whether the active activity may go on into
+its next phase (:meth:`Engagement.may_enter`). It keeps the state those answers depend on — the
+command-history posterior, the arbiter's selection, the runner of each candidate, the actions
+held off for now — and is told when an activity ends or cannot reach its frame. It never moves
+the arm and never writes the KB.
+
+The rules (issue 18), each for a mistake a person would not forgive:
+
+* **Commitment.** An activity is served blended by the confidence in its first phase only.
+  Going on past it — a full-strength virtual fixture, a grasp, a tilt — waits until the
+  posterior is sure (the arbiter's ``full``) *and* the user's own commands made net progress
+  toward it (:data:`COMMIT_PROGRESS` of the posterior's evidence): with one object in reach
+  the posterior is 1 whatever the user does, and only the evidence says they move toward it.
+  So the bowl is not grasped while the user lines up in front of the bottle behind it, and a
+  bottle just put down is not taken again by a hand retreating from it.
+* **Letting go** (:meth:`Engagement.may_let_go`): a release waits for full confidence while
+  another use of the held object could engage right there.
+* **Hysteresis.** The runner's own phase changes stand :data:`~care_kb.activity.executor.PHASE_DWELL`
+  before a reversal; the engagement keeps an engaged activity as long (no cancel by the
+  posterior), and does not engage a cancelled one again for as long.
+* **Reach** (:class:`ReachWatch`): when the active activity's frame cannot be reached for
+  :data:`OUT_OF_REACH_AFTER`, the assistance says so once (an ``out_of_reach`` event) and
+  yields: an unlatched activity is cancelled and held off until the hand has moved
+  :data:`YIELD_DISTANCE` away; a latched one (the bottle already held) is *suspended* — the
+  user's translation moves the hand — until its frame is reachable again.
 """
 
 from __future__ import annotations
@@ -20,10 +40,10 @@ import numpy as np
 from care_kb.activity import activity_for
 from care_kb.activity.args import bind_parameters
 from care_kb.activity.context import ActivityContext
-from care_kb.activity.executor import ActivityRunner, StepResult
+from care_kb.activity.executor import PHASE_DWELL, ActivityRunner, StepResult
 from care_kb.control.arbitration import Arbiter, ArbitrationParams
 from care_kb.inference import Belief, Candidate, IntentionEngine, Motion, PosteriorParams
-from care_kb.inference.posterior import key_of
+from care_kb.inference.posterior import Key, key_of
 from care_kb.kb import KnowledgeBase
 from care_kb.symbolic import GroundAction
 
@@ -34,6 +54,23 @@ REENGAGE_DISTANCE = 0.03
 CANDIDATES_TRIED = 4
 """How many of the nearest candidates (with the selected one's focus) may stand in for a
 selected one that cannot engage."""
+COMMIT_PROGRESS = 0.005
+"""Net progress (m) toward an activity's interaction point, in the posterior's memory of the
+commands (``β·progress`` of evidence), before the assistance commits to it past its first
+phase. Small on purpose: it tells "moving toward" from "moving away or standing by" (a hand
+retreating from the bottle it just put down has negative evidence), while how much more the
+user moves toward this candidate than toward the others is the posterior's to say — the
+evidence toward a pouring frame well below the carried bottle's rim grows by only
+``β·L·cos θ`` with a steep ``θ``."""
+OUT_OF_REACH_AFTER = 0.25
+"""Seconds the active activity's frame may stay out of reach (IK failing or stalled) before
+the assistance yields: long enough to pass a singular moment, short against a person's
+reaction (the operator model's 0.25 s)."""
+YIELD_DISTANCE = 0.05
+"""After yielding an out-of-reach activity, the hand moves this far (m) before it may engage
+again: the user backs off and comes in again, and the assistance tries once more."""
+PROBE_PERIOD = 0.5
+"""Seconds between the tries of a suspended activity's frame (one silent IK solve each)."""
 
 
 @dataclass
@@ -60,6 +97,12 @@ class Engagement:
         self._held = held
         self._runners: dict[GroundAction, Active] = {}
         self._rest_point: Array | None = None
+        self._held_off: dict[Key, tuple[Array | None, float]] = {}
+        """Actions not engaged for now: until the hand is :data:`YIELD_DISTANCE` from the
+        point (yielded for reach), or until the time (cancelled)."""
+        self.suspended: str | None = None
+        """The latched activity whose frame is out of reach (its ``out_of_reach`` frame name)."""
+        self.reach = ReachWatch()
 
     # ------------------------------------------------------------------ choosing
     def choose(self, candidates: list[Candidate], motion: Motion, ee: Array, t: float, dt: float,
@@ -86,13 +129,13 @@ class Engagement:
         selected = self.arbiter.update(belief)
         active = self.active
         if active is not None and active.runner.phase > 0:
-            if not self._turned_away(active, selected, belief, candidates):
+            if (active.runner.since_change(t) < PHASE_DWELL
+                    or not self._turned_away(active, selected, belief, candidates)):
                 self.arbiter.keep(active.action)
                 return active
             events.append({"kind": "activity_cancelled", "t": t, "action": str(active.action),
                            "reason": "posterior"})
-            self._runners.pop(active.action, None)
-            self.active = None
+            self.cancelled(active.action, t)
         if self._rest_point is not None:
             if float(np.linalg.norm(ee[:3, 3] - self._rest_point)) < REENGAGE_DISTANCE:
                 self.active = None
@@ -100,6 +143,8 @@ class Engagement:
             self._rest_point = None
         chosen = self._runner_for(self._engageable(selected, belief, candidates)) \
             if selected is not None else None
+        if chosen is not None and self._is_held_off(chosen.action, ee, t):
+            chosen = None
         if chosen is not None and (self.active is None or chosen.action != self.active.action):
             events.append({"kind": "candidate", "t": t, "action": str(chosen.action),
                            "p": round(belief.probability(chosen.action), 4)})
@@ -189,14 +234,34 @@ class Engagement:
     def strength(self, result: StepResult) -> float:
         """How strongly the active activity's frame is blended into the user's (``α``): the
         arbiter's strength for the confidence, only in an unlatched first phase that holds no
-        motion for a skill; full strength otherwise."""
+        motion for a skill, and not at a release the posterior holds (the object rests on the
+        support: the user's push into it means nothing); full strength otherwise."""
         assert self.active is not None
         runner = self.active.runner
-        if result.phase == 1 and not runner.latched and not result.skills and not runner.pending:
+        if (result.phase == 1 and not runner.latched and not result.skills and not runner.pending
+                and not runner.held_at_release):
             p = self.belief.probability(self.active.action)
             if p > 0.0:  # an engaged candidate gone from the feasible set keeps full strength
                 return self.arbiter.strength(p)
         return 1.0
+
+    def may_enter(self, action: GroundAction, index: int, candidates: list[Candidate]) -> bool:
+        """Whether the active activity may enter its phase ``index`` (≥ 2) now: a release
+        by :meth:`may_let_go`; past the commitment point (a skill has run, an autonomous
+        segment begun) always; else only when :meth:`committed`."""
+        runner = self._runner_for(action).runner
+        if runner.releases_in(index):
+            return self.may_let_go(action, candidates)
+        return runner.latched or self.committed(action)
+
+    def committed(self, action: GroundAction) -> bool:
+        """The posterior is sure of ``action`` (the arbiter's ``full``; or it dropped out of the
+        feasible set while engaged) and the user's commands made :data:`COMMIT_PROGRESS` of
+        net progress toward it."""
+        p = self.belief.probability(action)
+        evidence = self.posterior.filter.evidence.get(key_of(action), 0.0)
+        return ((p >= self.arbiter.params.full or p == 0.0)
+                and evidence >= self.posterior.params.beta * COMMIT_PROGRESS)
 
     def may_let_go(self, action: GroundAction, candidates: list[Candidate]) -> bool:
         """Whether the active put-down may let go of the held object now: at full confidence
@@ -224,10 +289,79 @@ class Engagement:
         self.active = None
         self._runners.clear()
         self.arbiter.reset()
+        self.suspended = None
+        self.reach.clear()
         if self._held() is None:
             self._rest_point = ee[:3, 3].copy()
 
-    def cancelled(self, action: GroundAction) -> None:
-        """The active activity cancelled itself (its phase shifts: the user moved away)."""
+    def cancelled(self, action: GroundAction, t: float) -> None:
+        """The active activity was cancelled (its phase shifts: the user moved away; or the
+        posterior turned): not engaged again within :data:`PHASE_DWELL`."""
         self._runners.pop(action, None)
+        self._held_off[key_of(action)] = (None, t + PHASE_DWELL)
         self.active = None
+        self.suspended = None
+        self.reach.clear()
+
+    def out_of_reach(self, ee: Array, t: float) -> str:
+        """The active activity's frame has been out of reach for :data:`OUT_OF_REACH_AFTER`:
+        yield to the user. Returns the frame's name (the activity and its phase) for the
+        ``out_of_reach`` event. Unlatched, the activity is cancelled and held off until the
+        hand has moved :data:`YIELD_DISTANCE`; latched, it is suspended."""
+        active = self.active
+        assert active is not None
+        runner = active.runner
+        label = runner.activity.phases[runner.phase - 1].label if runner.activity and runner.phase else ""
+        name = f"{active.action} phase {runner.phase} {label}".rstrip()
+        self.reach.clear()
+        if runner.latched or runner.pending:
+            self.suspended = name
+        else:
+            self._runners.pop(active.action, None)
+            self._held_off[key_of(active.action)] = (ee[:3, 3].copy(), t)
+            self.active = None
+        return name
+
+    def resumed(self) -> None:
+        """The suspended activity's frame is reachable again: its constraints hold again."""
+        self.suspended = None
+        self.reach.clear()
+
+    def _is_held_off(self, action: GroundAction, ee: Array, t: float) -> bool:
+        entry = self._held_off.get(key_of(action))
+        if entry is None:
+            return False
+        point, until = entry
+        off = t < until if point is None else float(np.linalg.norm(ee[:3, 3] - point)) < YIELD_DISTANCE
+        if not off:
+            del self._held_off[key_of(action)]
+        return off
+
+    @property
+    def yielded(self) -> str:
+        """What the assistance yielded for reach and still holds off (for the status line)."""
+        if self.suspended:
+            return self.suspended
+        return ", ".join(f"({' '.join((k[0], *k[1]))})" for k, (point, _) in self._held_off.items()
+                         if point is not None)
+
+
+class ReachWatch:
+    """How long the active activity's frame has been out of reach (the IK failing or stalled
+    on consecutive steps)."""
+
+    def __init__(self) -> None:
+        self._since: float | None = None
+
+    def clear(self) -> None:
+        self._since = None
+
+    def failed(self, t: float) -> bool:
+        """This step's frame was not reached; True once that has lasted
+        :data:`OUT_OF_REACH_AFTER`."""
+        if self._since is None:
+            self._since = t
+        return t - self._since >= OUT_OF_REACH_AFTER
+
+    def reached(self) -> None:
+        self._since = None

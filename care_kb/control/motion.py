@@ -61,6 +61,22 @@ AUTONOMOUS_MAX_TURN = math.pi
 """Bounds (m, rad) on how far one autonomous segment (lift, return upright) may move the hand
 under a zero command; past them the arm stops (an ``autonomous_bound`` event). The ODB's
 segments end well before: the lift at the place clearance, the return at upright."""
+ESCAPE_RANGE = 0.01
+"""m: arm links this near an object they may not touch are swung clear when the arm presses
+into something (:meth:`MotionControl._escape`)."""
+ESCAPE_STEP = 0.002
+"""m per step the fastest of those links is moved outward by the swing (0.2 m/s at 100 Hz:
+the hand's own speed limit)."""
+ESCAPE_DAMPING = 1e-4
+"""λ² of the hand Jacobian's damped pseudo-inverse in the null-space projector."""
+
+
+def skew(v: Array) -> Array:
+    """``[v]×``: the matrix of the cross product with ``v``."""
+    x, y, z = (float(c) for c in v)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
 @dataclass
 class _Segment:
     """A running autonomous segment: what it is, where the hand was, how far it moved it."""
@@ -216,6 +232,11 @@ class MotionControl:
         self.sim.set_joint_targets(step.q)
         contacts = self._contacts_now(step, ee_new, dt)
         pressed = [] if braking else self._pressing(contacts)
+        escape = self._escape(step, dt) if pressed else None
+        if escape is not None:  # the elbow swung clear, the hand where it was going
+            step, ee_new, contacts = escape
+            events.append({"kind": "contact_escape", "t": self.t, "objects": pressed})
+            pressed = []
         if pressed:
             events.append({"kind": "contact_hold", "t": self.t, "objects": pressed,
                            "depth": round(max(contacts.pressed.get(n, 0.0) + contacts.touched.get(n, 0.0)
@@ -235,6 +256,44 @@ class MotionControl:
         self.q = step.q
         self.qd = step.velocity
         self.ee = ee_new
+
+    def _escape(self, step: JointStep, dt: float) -> tuple[JointStep, Array, Contacts] | None:
+        """``step`` with the arm's links swung clear of what they press into, in the null space
+        of the hand's Jacobian (a 7-DoF arm's elbow swivel: Maciejewski & Klein's obstacle
+        avoidance, 1985) — the hand goes on to where it was going. None when no arm link is
+        in the way (the hand itself, or the held object, pressed) or the swing would still
+        press deeper: then the caller holds.
+
+        Each link contact's point ``p`` on link ``l`` moves with ``J_p = J_v − [p − o_l]× J_ω``;
+        the joint motion ``N·Σ w·J_pᵀ·n`` (``N = I − J⁺J``, ``n`` away from the object, ``w``
+        the depth plus :data:`ESCAPE_RANGE`) moves every point outward to first order, scaled
+        so that the fastest moves :data:`ESCAPE_STEP` a step, then limited as any joint step."""
+        q = np.asarray(step.q, dtype=float)
+        links = self.contacts.link_contacts(ESCAPE_RANGE, self._may_touch())
+        if not links:
+            return None
+        jac = self.kin.jacobian(q)
+        null = np.eye(q.size) - jac.T @ np.linalg.solve(jac @ jac.T + ESCAPE_DAMPING * np.eye(6), jac)
+        pushes = []
+        for c in links:
+            jl = self.kin.jacobian(q, frame=c.link)
+            r = np.asarray(c.point) - self.kin.fk(q, frame=c.link)[:3, 3]
+            jp = jl[:3] - skew(r) @ jl[3:]
+            pushes.append((jp, np.asarray(c.normal), max(c.depth + ESCAPE_RANGE, 0.0)))
+        dq = null @ sum((w * (jp.T @ n) for jp, n, w in pushes), np.zeros(q.size))
+        rate = max(float(n @ (jp @ dq)) for jp, n, _ in pushes)
+        if rate <= 1e-12:
+            return None
+        target = q + dq * (ESCAPE_STEP / rate)
+        swung = limit_joint_step(self.q, self.qd, np.clip(target, self.kin.robot.lower, self.kin.robot.upper),
+                                 dt, self.joint_limits, accept=self._hand_speed_ok(dt))
+        ee_new = self._fk(swung.q)
+        self.sim.set_joint_targets(swung.q)
+        contacts = self._contacts_now(swung, ee_new, dt)
+        if self._pressing(contacts):
+            self.sim.set_joint_targets(step.q)
+            return None
+        return swung, ee_new, contacts
 
     def _contacts_now(self, step: JointStep, ee_new: Array, dt: float) -> Contacts:
         """The contacts one step further at the same joint velocity (the arm is put there for

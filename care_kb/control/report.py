@@ -41,6 +41,8 @@ class StepReport:
     ``posterior`` the most probable ones under the command history
     (:mod:`care_kb.inference.posterior`), ``assistance`` the strength ``α`` (0–1) with which the
     active activity's constraints were blended into the command this step (0: none).
+    ``out_of_reach`` names what the assistance yielded because its frame is out of the arm's
+    reach (empty: nothing; :mod:`care_kb.control.engagement`).
     """
 
     t: float
@@ -58,6 +60,7 @@ class StepReport:
     held: str | None = None
     posterior: tuple[IntentionReport, ...] = ()
     assistance: float = 0.0
+    out_of_reach: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-serialisable dict (one line of a ``--log`` file)."""
@@ -76,5 +79,6 @@ class StepReport:
             "candidates": [{"action": c.action, "distance": round(c.distance, 4)} for c in self.candidates],
             "posterior": [{"action": c.action, "p": round(c.probability, 4)} for c in self.posterior],
             "assistance": round(self.assistance, 4),
+            "out_of_reach": self.out_of_reach,
             "events": list(self.events),
         }

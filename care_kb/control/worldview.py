@@ -83,6 +83,12 @@ class SimWorldView:
     def held(self) -> str | None:
         return self.sim.bound
 
+    def gap(self, a: str, b: str) -> float | None:
+        """The clearance (m) between two objects' collision shapes (≤ 0: touching); None when
+        one of them is not simulated."""
+        objects = self.sim.objects
+        return self.sim.gap(a, b) if a in objects and b in objects else None
+
     def liquid(self, name: str) -> LiquidReading | None:
         """The simulator's liquid in ``name`` (None: not a container of the liquid model)."""
         liquids = self.sim.liquids

@@ -53,6 +53,18 @@ class Contacts:
     touched: dict[str, float]
 
 
+@dataclass(frozen=True)
+class LinkContact:
+    """Where an arm link (not the hand's) meets an object it may not touch: the link's URDF
+    name, the point on the link and the unit normal pointing away from the object (world),
+    and the depth (m; negative: still that far apart)."""
+
+    link: str
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    depth: float
+
+
 class ContactMonitor:
     """The contacts of one simulated scene's arm and held object."""
 
@@ -103,6 +115,28 @@ class ContactMonitor:
             if held_body is not None and body not in meant:
                 self._deepest(out.pressed, name, p.getClosestPoints(held_body, body, 0.0,
                                                                     physicsClientId=client), HELD_PRESS)
+        return out
+
+    def link_contacts(self, within: float, allowed: Iterable[str] = ()) -> list[LinkContact]:
+        """The arm links' closest points (within ``within`` m) to every KB object's body but
+        the ``allowed`` movable ones (the held object, the one grasped) — the forearm over
+        the bowl, the elbow at the desk: what a redundant arm can swing clear of without
+        moving the hand. The hand's own links are not among them."""
+        scene = self.scene
+        client, arm = scene.client, scene.arm
+        hand = set(arm.hand_links)
+        names = {j: name for name, j in arm.link_index.items()}
+        objects = scene.objects
+        skip = {self.body_of(n) for n in allowed if n in objects and objects[n].dynamic}
+        out = []
+        for body in self._names:
+            if body in skip:
+                continue
+            for q in p.getClosestPoints(arm.body, body, within, physicsClientId=client) or ():
+                link = int(q[3])
+                if link in hand or link not in names:
+                    continue
+                out.append(LinkContact(names[link], tuple(q[5]), tuple(q[7]), -float(q[8])))
         return out
 
     @staticmethod

@@ -62,6 +62,9 @@ group 2; a ray for the liquid's stream tests every group but :data:`_RAY_HIDDEN`
 dynamic bodies it looks through are moved there meanwhile."""
 
 
+GAP_RANGE = 0.05
+"""How far (m) :meth:`Executor.gap` looks: beyond it, the exact clearance does not matter."""
+
 class Executor:
     """The simulated world of one KB: objects, the robot, its hand skills, snapshots."""
 
@@ -166,6 +169,14 @@ class Executor:
         """The object's frame now, in the KB's convention (a drawer: joint-displaced)."""
         self._object(name)
         return self.scene.object_frame(name)
+
+    def gap(self, a: str, b: str, within: float = GAP_RANGE) -> float:
+        """The clearance (m) between objects ``a`` and ``b``: their collision shapes' closest
+        distance, ≤ 0 when they touch (PyBullet's contact distance); ``within`` when farther."""
+        oa, ob = self._object(a), self._object(b)
+        points = p.getClosestPoints(oa.body, ob.body, within, linkIndexA=oa.link, linkIndexB=ob.link,
+                                    physicsClientId=self.client)
+        return min((float(q[8]) for q in points), default=within)
 
     def joint_value(self, name: str) -> float:
         """A drawer's slide (m) or a door's hinge angle (rad)."""

@@ -48,6 +48,7 @@ class ViewFrame:
     candidates: tuple[tuple[str, float], ...] = ()
     assistance: float = 0.0
     held: str | None = None
+    out_of_reach: str = ""
 
     @classmethod
     def from_step(cls, report: StepReport, session: Session) -> ViewFrame:
@@ -61,7 +62,7 @@ class ViewFrame:
             activity=report.activity, phase=report.phase, phase_label=report.phase_label,
             posterior=tuple((c.action, float(c.probability)) for c in report.posterior),
             candidates=tuple((c.action, float(c.distance)) for c in report.candidates),
-            assistance=float(report.assistance), held=report.held,
+            assistance=float(report.assistance), held=report.held, out_of_reach=report.out_of_reach,
         )
 
     @classmethod
@@ -78,4 +79,5 @@ class ViewFrame:
             posterior=tuple((str(c["action"]), float(c["p"])) for c in line.get("posterior", [])),
             candidates=tuple((str(c["action"]), float(c["distance"])) for c in line.get("candidates", [])),
             assistance=float(line.get("assistance", 0.0)), held=line.get("held"),
+            out_of_reach=str(line.get("out_of_reach") or ""),
         )

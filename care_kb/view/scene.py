@@ -98,6 +98,9 @@ def panel_html(frame: ViewFrame, objects: list[str], note: str = "") -> str:
                  f'activity: <b id="activity">{activity}</b> {phase}<br>'
                  f'assistance α = {frame.assistance:.2f}'
                  f'{"<br>holding " + html.escape(frame.held) if frame.held else ""}</p>')
+    if frame.out_of_reach:
+        parts.append(f'<p id="out-of-reach" style="font:bold 12px sans-serif;color:#a35">out of reach, '
+                     f'yours to move: {html.escape(frame.out_of_reach)}</p>')
     if frame.posterior:
         parts.append('<p style="font:bold 12px sans-serif;margin:4px 0">intention posterior</p>')
         parts += [bar(a, p, f"{p:.2f}") for a, p in frame.posterior[:PANEL_TOP]]

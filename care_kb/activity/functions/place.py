@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from care_kb.activity.args import ObjectArg, UprightArg
+from care_kb.activity.args import ObjectArg, UprightArg, as_point
 from care_kb.activity.context import ActivityContext, Skill
 from care_kb.activity.functions.common import grip, hand_for
 from care_kb.activity.registry import REGISTRY
@@ -61,6 +61,42 @@ def tilt(ctx: ActivityContext, args: Sequence[Any]) -> float:
     obj, up = args
     assert isinstance(obj, ObjectArg) and isinstance(up, UprightArg)
     return tilt_from_upright(obj.world(ctx), up.up_local)[0]
+
+
+@REGISTRY.phase_shift("support_gap")
+def support_gap(ctx: ActivityContext, args: Sequence[Any]) -> float:
+    """How far (m) the carried object is from resting on the support: the clearance between
+    their shapes where the world knows them (the simulator: ≤ 0 once they touch), else the
+    distance from the object's frame — at its base, by the ODB's convention — to the
+    support's distance point, negative below it. A put-down lets go on contact, however it
+    approaches (issue 18), not in a band above the surface that a slanted or fast approach
+    passes through."""
+    obj, support, point = args
+    assert isinstance(obj, ObjectArg) and isinstance(support, ObjectArg)
+    gap = ctx.gap(obj.name, support.name)
+    if gap is not None:
+        return gap
+    base = obj.world(ctx)[:3, 3]
+    on = as_point(point, ctx, base)
+    d = float(np.linalg.norm(base - on))
+    return d if base[2] >= on[2] else -d
+
+
+@REGISTRY.geometric("rest_on")
+def rest_on(ctx: ActivityContext, args: Sequence[Any], commanded: Array, current: Array) -> Array:
+    """The carried object comes down onto the support and stops there: a command that would
+    press it in is cut at contact (height only). A put-down the posterior still holds (the
+    sponge at the table: wipe or put it down?) rests on the surface instead of sinking into it."""
+    obj = args[0]
+    assert isinstance(obj, ObjectArg)
+    out = np.array(commanded, dtype=float)
+    if ctx.held() != obj.name:
+        return out
+    allowed = max(support_gap(ctx, args), 0.0)
+    drop = float(ctx.pose(obj.name)[2, 3] - (commanded @ grip(ctx, obj.name, current))[2, 3])
+    if drop > allowed:
+        out[2, 3] += drop - allowed
+    return out
 
 
 @REGISTRY.end_effector("release")

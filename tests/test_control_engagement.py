@@ -60,12 +60,15 @@ def test_commitment_needs_the_posterior_sure_and_the_user_moving_toward_it():
         beta = engagement.posterior.params.beta
         engagement.belief = Belief((pick,), (1.0,))  # the only candidate: probability 1
         evidence[key_of(pick)] = -beta * 0.05  # the hand moved 5 cm away from it
-        assert not engagement.committed(pick)
+        assert not engagement.committed(pick, grasp=True)
+        assert engagement.committed(pick)  # a fixture may go on: it is selected
         evidence[key_of(pick)] = beta * COMMIT_PROGRESS * 0.5
-        assert not engagement.committed(pick)
+        assert not engagement.committed(pick, grasp=True)
         evidence[key_of(pick)] = beta * COMMIT_PROGRESS * 2.0
-        assert engagement.committed(pick)
-        engagement.belief = Belief((pick,), (0.8,))  # toward it, but a rival is as likely
+        assert engagement.committed(pick, grasp=True)
+        engagement.belief = Belief((pick,), (0.8,))  # selected, but a rival keeps 0.2
+        assert engagement.committed(pick) and not engagement.committed(pick, grasp=True)
+        engagement.belief = Belief((pick,), (0.5,))  # not even selected
         assert not engagement.committed(pick)
 
 

@@ -180,6 +180,10 @@ class ActivityRunner:
     def releases_in(self, index: int) -> bool:
         return any(bc.constraint.function == "release" for bc in self._of(index, ConstraintType.END_EFFECTOR))
 
+    def binds_in(self, index: int) -> bool:
+        """Whether phase ``index`` grasps an object (an end-effector ``bind``)."""
+        return any(bc.constraint.function == "bind" for bc in self._of(index, ConstraintType.END_EFFECTOR))
+
     def ready(self) -> bool:
         """Whether the first phase would be entered now: the controller's test of which of
         several candidate activities the user is engaging in. Changes no state."""

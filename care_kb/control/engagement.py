@@ -11,11 +11,12 @@ the arm and never writes the KB.
 The rules (issue 18), each for a mistake a person would not forgive:
 
 * **Commitment.** An activity is served blended by the confidence in its first phase only.
-  Going on past it — a full-strength virtual fixture, a grasp, a tilt — waits until the
-  posterior is sure (the arbiter's ``full``) *and* the user's own commands made net progress
-  toward it (:data:`COMMIT_PROGRESS` of the posterior's evidence): with one object in reach
-  the posterior is 1 whatever the user does, and only the evidence says they move toward it.
-  So the bowl is not grasped while the user lines up in front of the bottle behind it, and a
+  Going on past it — a full-strength virtual fixture, a tilt — waits while the posterior
+  does not select it; a grasp waits until the posterior is sure of it (the arbiter's
+  ``full``) *and* the user's own commands made net progress toward it
+  (:data:`COMMIT_PROGRESS` of the posterior's evidence): with one object in reach the
+  posterior is 1 whatever the user does, and only the evidence says they move toward it. So
+  the bowl is not grasped while the user lines up in front of the bottle behind it, and a
   bottle just put down is not taken again by a hand retreating from it.
 * **Letting go** (:meth:`Engagement.may_let_go`): a release waits for full confidence while
   another use of the held object could engage right there.
@@ -252,16 +253,22 @@ class Engagement:
         runner = self._runner_for(action).runner
         if runner.releases_in(index):
             return self.may_let_go(action, candidates)
-        return runner.latched or self.committed(action)
+        return runner.latched or self.committed(action, grasp=runner.binds_in(index))
 
-    def committed(self, action: GroundAction) -> bool:
-        """The posterior is sure of ``action`` (the arbiter's ``full``; or it dropped out of the
-        feasible set while engaged) and the user's commands made :data:`COMMIT_PROGRESS` of
-        net progress toward it."""
+    def committed(self, action: GroundAction, grasp: bool = False) -> bool:
+        """Whether the posterior selects ``action`` (the arbiter's ``engage``); for a ``grasp``
+        (a phase that binds an object: a discrete step, undone only by a put-down) whether it
+        is sure of it (``full``) and the user's commands made :data:`COMMIT_PROGRESS` of net
+        progress toward it. An action that dropped out of the feasible set while engaged
+        (probability 0) counts as selected."""
         p = self.belief.probability(action)
+        params = self.arbiter.params
+        if p == 0.0:
+            return True
+        if not grasp:
+            return p >= params.engage
         evidence = self.posterior.filter.evidence.get(key_of(action), 0.0)
-        return ((p >= self.arbiter.params.full or p == 0.0)
-                and evidence >= self.posterior.params.beta * COMMIT_PROGRESS)
+        return p >= params.full and evidence >= self.posterior.params.beta * COMMIT_PROGRESS
 
     def may_let_go(self, action: GroundAction, candidates: list[Candidate]) -> bool:
         """Whether the active put-down may let go of the held object now: at full confidence

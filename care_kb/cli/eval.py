@@ -3,6 +3,8 @@
     care-kb eval                                   # 4 tasks × 2 modes × 20 trials → eval/
     care-kb eval --tasks pour,drawer --trials 5 --seed 3 --out /tmp/study --json
     care-kb eval --quick                           # 1 trial of 2 short tasks (the test suite's)
+    care-kb eval --operator bci                    # a shipped operator family (careful, bci, tremor)
+    care-kb eval --operator careful,bci,tremor     # every trial once per family
     care-kb eval --operator noisy.toml             # another operator model (TOML)
 
 Every argument is checked before a trial runs; nothing is written until the study is done.
@@ -45,7 +47,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--trials", default=str(DEFAULT_TRIALS), help=f"trials per task and mode (default {DEFAULT_TRIALS})"
     )
     parser.add_argument("--seed", default="0", help="study seed, an integer >= 0 (default 0)")
-    parser.add_argument("--operator", metavar="FILE", help="operator model parameters, a TOML file")
+    parser.add_argument(
+        "--operator",
+        metavar="NAME|FILE",
+        help="operator families, comma-separated: shipped names (careful, bci, tremor) or TOML files "
+        "(default: careful)",
+    )
     parser.add_argument("--out", default="eval", metavar="DIR", help="report directory (default: eval/)")
     parser.add_argument(
         "--workers", default=None, help="worker processes (default: 2, or the cores there are)"
@@ -84,7 +91,7 @@ def _out_dir(text: str) -> Path:
 
 def config_from_args(args: argparse.Namespace) -> Any:
     """The StudyConfig the arguments ask for; UserError on the first bad one."""
-    from care_kb.evaluation.operator import load_operator
+    from care_kb.evaluation.operator import load_operators
     from care_kb.evaluation.study import (
         EXTRA_STUDIES,
         MAX_TRIALS,
@@ -101,9 +108,9 @@ def config_from_args(args: argparse.Namespace) -> Any:
     trials = _int(args.trials, "trials", 1, MAX_TRIALS)
     seed = _int(args.seed, "seed", 0, 10**9)
     workers = default_workers() if args.workers is None else _int(args.workers, "workers", 1, 64)
-    operator = load_operator(args.operator)
+    operators = load_operators(args.operator)
     config = StudyConfig(
-        tasks=tasks, modes=modes, trials=trials, seed=seed, operator=operator, workers=workers
+        tasks=tasks, modes=modes, trials=trials, seed=seed, operators=operators, workers=workers
     )
     return quick_config(config, tasks_given=args.tasks is not None) if args.quick else config
 
@@ -124,7 +131,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     def progress(result: Any, done: int, total: int) -> None:
         verdict = f"success {result.seconds:.1f} s" if result.success else f"failed ({result.seconds:.0f} s)"
         print(
-            f"[{done}/{total}] {result.task} {result.mode} #{result.index} seed {result.seed} "
+            f"[{done}/{total}] {result.operator} {result.task} {result.mode} #{result.index} "
+            f"seed {result.seed} "
             f"({result.variant}): {verdict}, wall {result.wall_seconds:.1f} s",
             file=sys.stderr,
             flush=True,
@@ -148,6 +156,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
             }
         )
     else:
-        print(table1(summary, config.simulated_tasks, config.modes))
+        for op in config.operators:
+            if len(config.operators) > 1:
+                print(f"\noperator {op.name}:")
+            print(table1(summary, config.simulated_tasks, config.modes, op.name))
         print(f"\n{len(results)} trials in {wall:.0f} s; report in {out}/report.md")
     return 0

@@ -22,9 +22,10 @@ the setting of the thesis experiments (5.3).
 from __future__ import annotations
 
 import math
+import zlib
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -32,6 +33,7 @@ import numpy.typing as npt
 from care_kb.errors import UserError
 
 from .base import DofMask, InputDevice, Observation, Twist
+from .impairments import Impairments
 
 Target = npt.ArrayLike | Callable[[Observation], npt.ArrayLike]
 
@@ -108,6 +110,18 @@ class OperatorParams:
       random direction at this fraction of ``max_speed``, for this long.
     * ``arrive_hysteresis`` 1.5 — once arrived, the person only corrects again when the
       hand is more than this many tolerances away.
+
+    What the interface and the body add (:mod:`care_kb.devices.impairments`; all off by default):
+
+    * ``update_rate`` Hz — the command is decoded this often and held in between (0: every step);
+    * ``speed_noise`` — relative error of the speed (an OU process, ``noise_tau``);
+    * ``direction_bias`` rad — a constant turn of the translation about the vertical (either sign);
+    * ``pause_rate`` /s, ``pause_duration`` s — pauses of zero command;
+    * ``tremor_frequency`` Hz, ``tremor_amplitude`` m/s — an oscillation added to the translation.
+
+    And what the eyes add: ``perception_noise`` m — each object is seen displaced by a constant
+    error (per object and trial, each axis normal with this standard deviation): a person
+    misjudges where a thing stands, and keeps misjudging it the same way.
     """
 
     max_speed: float = 0.08
@@ -123,11 +137,22 @@ class OperatorParams:
     wrong_move_duration: float = 0.3
     wrong_move_speed: float = 0.5
     arrive_hysteresis: float = 1.5
+    update_rate: float = 0.0
+    speed_noise: float = 0.0
+    direction_bias: float = 0.0
+    pause_rate: float = 0.0
+    pause_duration: float = 0.0
+    tremor_frequency: float = 0.0
+    tremor_amplitude: float = 0.0
+    perception_noise: float = 0.0
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
+            if name == "direction_bias" and math.isfinite(value) and abs(value) <= math.pi:
+                continue
             if not (math.isfinite(value) and value >= 0.0):
-                raise UserError(f"scripted operator: {name} expected a finite number >= 0, got {value}")
+                expected = "a finite angle within ±π" if name == "direction_bias" else "a finite number >= 0"
+                raise UserError(f"scripted operator: {name} expected {expected}, got {value}")
         if self.max_speed <= 0.0 or self.noise_tau <= 0.0:
             raise UserError("scripted operator: max_speed and noise_tau must be > 0")
 
@@ -200,12 +225,34 @@ class ScriptedOperator(InputDevice):
         self.history: list[SubGoalRecord] = []
         self._anchor: tuple[float, npt.NDArray[np.float64]] | None = None  # (since, where)
         self.back_offs = 0
+        self.impairments = Impairments(self.params, seed, self.dof.vector[:3])
+        self._decoded = np.zeros(6)
+        self._misjudged: dict[str, npt.NDArray[np.float64]] = {}
+        self._perceived_now: Observation | None = None
+        self._working = False
 
     # -- what the person sees ------------------------------------------------------------------
 
     def observe(self, observation: Observation, now: float) -> None:
         """Record what the person sees at ``now``; it acts on it ``reaction_delay`` later."""
+        if self.params.perception_noise > 0.0:
+            observation = self._misjudge(observation)
         self._seen.append((now, observation))
+
+    def _misjudge(self, observation: Observation) -> Observation:
+        """``observation`` with every object where this person thinks it is: displaced by its
+        own constant error (``perception_noise``), drawn once per object from the seed and the
+        name, so it does not depend on the order in which objects come into view."""
+        objects = {}
+        for name, pose in observation.objects.items():
+            error = self._misjudged.get(name)
+            if error is None:
+                rng = np.random.default_rng([self.seed, zlib.crc32(name.encode())])
+                error = self._misjudged[name] = self.params.perception_noise * rng.standard_normal(3)
+            seen = np.array(pose, dtype=float)
+            seen[:3, 3] += error
+            objects[name] = seen
+        return replace(observation, objects=objects)
 
     def _perceived(self, now: float) -> Observation | None:
         """The newest observation at least ``reaction_delay`` old (older ones are dropped)."""
@@ -276,6 +323,24 @@ class ScriptedOperator(InputDevice):
     # -- the command -----------------------------------------------------------------------------
 
     def _read_raw(self, now: float) -> Twist:
+        """The intended command (decoded at the update rate, held between), lost in a pause,
+        with the tremor on top (:mod:`care_kb.devices.impairments`)."""
+        impair = self.impairments
+        if impair.update_due(now):
+            intended = self._intended(now)
+            working = self._perceived_now is not None and not self.finished
+            self._decoded = impair.distort(intended, now) if working else np.zeros(6)
+            self._working = working
+        if impair.paused(now):
+            return np.zeros(6)
+        out = self._decoded.copy()
+        if self._working:
+            out += impair.tremor(now) * self.dof.vector
+        return out
+
+    def _intended(self, now: float) -> Twist:
+        """The command the person means to give at ``now``, from what they saw a reaction
+        delay ago: toward the current sub-goal, with the direction's wander and wrong moves."""
         p = self.params
         if self._poll is not None:
             self.observe(self._poll(now), now)
@@ -290,7 +355,7 @@ class ScriptedOperator(InputDevice):
         p_wrong = 1.0 - math.exp(-p.wrong_move_rate * dt)
         wrong_starts = p.wrong_move_rate > 0.0 and self._rng.random() < p_wrong
 
-        obs = self._perceived(now)
+        obs = self._perceived_now = self._perceived(now)
         goal = self.current
         if obs is None or goal is None:
             return np.zeros(6)

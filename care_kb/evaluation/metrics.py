@@ -1,4 +1,4 @@
-"""Per task and mode: success rate and the spread of each figure over the trials.
+"""Per operator family, task and mode: success rate and the spread of each figure over the trials.
 
 Issue 7's metrics, as ``care_kb.control.run`` counts them per trial: completion time
 (simulated seconds), end-effector path length (m), command effort (∫‖v‖dt, m), corrections
@@ -64,10 +64,11 @@ def describe(values: Sequence[float]) -> Spread:
 
 
 def summarize_group(results: Sequence[TrialResult]) -> dict[str, Any]:
-    """The summary of one task and mode (``results`` all of that task and mode)."""
+    """The summary of one operator family, task and mode (``results`` all of those)."""
     ok = [r for r in results if r.success]
     row: dict[str, Any] = {
-        "task": results[0].task, "mode": results[0].mode, "trials": len(results), "successes": len(ok),
+        "operator": results[0].operator, "task": results[0].task, "mode": results[0].mode,
+        "trials": len(results), "successes": len(ok),
         "success_rate": round(len(ok) / len(results), 4),
         "kb_success_rate": round(sum(r.kb_success for r in results) / len(results), 4),
     }
@@ -84,8 +85,8 @@ def summarize_group(results: Sequence[TrialResult]) -> dict[str, Any]:
 
 
 def summarize(results: Iterable[TrialResult]) -> list[dict[str, Any]]:
-    """One summary row per task and mode, in the order the tasks and modes first appear."""
-    groups: dict[tuple[str, str], list[TrialResult]] = {}
+    """One summary row per operator family, task and mode, in the order they first appear."""
+    groups: dict[tuple[str, str, str], list[TrialResult]] = {}
     for r in results:
-        groups.setdefault((r.task, r.mode), []).append(r)
+        groups.setdefault((r.operator, r.task, r.mode), []).append(r)
     return [summarize_group(group) for group in groups.values()]

@@ -15,18 +15,23 @@ person — drive both modes:
   glass; the sub-goals are poses (:mod:`care_kb.evaluation.direct_goals`) and a grip button
   (:class:`DirectOperator`), with the same noise on the rotation axes.
 
-The operator sees only :class:`~care_kb.devices.base.Observation` objects — object poses, the
-hand's pose, what it holds, full containers and open drawers — handed to it by the control
-loop (``care_kb.control.run``); never the controller, its activity, phase or candidates.
+The operator sees only :class:`~care_kb.devices.base.Observation` objects — object poses (as
+this person misjudges them: ``perception_noise``), the hand's pose, what it holds, the levels in
+the containers, the streams, how far drawers are open — handed to it by the control loop
+(``care_kb.control.run``); never the controller, its activity, phase or candidates.
 
-``--operator FILE`` reads a TOML file of :class:`OperatorParams` fields (any subset; the rest
-keep their defaults)::
+``--operator NAME|FILE`` picks a family: a name among the shipped files in
+``care_kb/evaluation/operators/`` (``careful``, ``bci``, ``tremor``; each documents its values
+and why), or a TOML file of :class:`OperatorParams` fields (any subset; the rest keep their
+defaults). A value may be a range, drawn per trial from the trial seed::
 
     # a less careful, noisier person
-    max_speed = 0.10          # m/s
-    direction_noise = 0.35    # relative to the unit direction
-    reaction_delay = 0.4      # s
-    wrong_move_rate = 0.1     # per second
+    max_speed = 0.10                # m/s
+    direction_noise = 0.35          # relative to the unit direction
+    reaction_delay = [0.3, 0.5]     # s, drawn per trial
+    wrong_move_rate = 0.1           # per second
+
+``--operator careful,bci,tremor`` runs every trial once per family (:func:`load_operators`).
 """
 
 from __future__ import annotations
@@ -34,9 +39,11 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from care_kb.control.tasks import Task
 from care_kb.devices.base import DofMask, InputDevice
@@ -48,23 +55,56 @@ SHARED_DOF = "xyz"
 DIRECT_DOF = "xyzrpy"
 
 
+FAMILIES_DIR = Path(__file__).with_name("operators")
+"""The shipped operator families, one documented TOML file each (``--operator NAME``)."""
+DEFAULT_FAMILY = "careful"
+
+
 @dataclass(frozen=True)
 class OperatorModel:
-    """The operator's parameters and where they came from (``defaults`` or a file path)."""
+    """An operator family: its parameters, the ranges drawn per trial, its name and file.
+
+    ``params`` holds every fixed value and, for a field given as a range ``[low, high]``, the
+    range's middle (what the report shows); :meth:`draw` gives one trial's person, each ranged
+    field drawn uniformly from the trial seed (e.g. a BCI user's delay, 0.2–0.4 s).
+    """
 
     params: OperatorParams
     source: str = "defaults"
+    name: str = DEFAULT_FAMILY
+    ranges: tuple[tuple[str, float, float], ...] = ()
+
+    def draw(self, seed: int) -> OperatorParams:
+        """The person of the trial with seed ``seed`` (``params`` itself without ranges)."""
+        if not self.ranges:
+            return self.params
+        rng = np.random.default_rng([seed, 0x0FA3])
+        return replace(self.params, **{key: float(rng.uniform(lo, hi)) for key, lo, hi in self.ranges})
 
     def to_dict(self) -> dict[str, Any]:
-        return {"source": self.source, "params": asdict(self.params)}
+        return {"name": self.name, "source": self.source, "params": asdict(self.params),
+                "ranges": {key: [lo, hi] for key, lo, hi in self.ranges}}
+
+
+def families() -> list[str]:
+    """The names of the shipped operator families."""
+    return sorted(p.stem for p in FAMILIES_DIR.glob("*.toml"))
 
 
 def default_operator() -> OperatorModel:
-    return OperatorModel(OperatorParams())
+    """The careful SpaceMouse user (``operators/careful.toml``: the model's own defaults)."""
+    return load_operator(DEFAULT_FAMILY)
 
 
-def parse_operator(text: str, source: str = "<string>") -> OperatorModel:
-    """An operator model from TOML text; unknown keys and bad values are refused by name."""
+def _number(source: str, key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise UserError(f"{source}: {key} = {value!r}: expected a finite number or a range [low, high]")
+    return float(value)
+
+
+def parse_operator(text: str, source: str = "<string>", name: str = "custom") -> OperatorModel:
+    """An operator model from TOML text; unknown keys and bad values are refused by name. A
+    value is a number, or a range ``[low, high]`` drawn per trial."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -75,27 +115,61 @@ def parse_operator(text: str, source: str = "<string>") -> OperatorModel:
         raise UserError(f"{source}: unknown operator parameter(s) {', '.join(unknown)}; "
                         f"expected among: {', '.join(sorted(known))}")
     values: dict[str, float] = {}
+    ranges: list[tuple[str, float, float]] = []
     for key, value in data.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise UserError(f"{source}: {key} = {value!r}: expected a finite number")
-        values[key] = float(value)
+        if isinstance(value, list):
+            if len(value) != 2:
+                raise UserError(f"{source}: {key} = {value!r}: expected a number or a range [low, high]")
+            lo, hi = (_number(source, key, v) for v in value)
+            if lo > hi:
+                raise UserError(f"{source}: {key} = {value!r}: a range [low, high] needs low <= high")
+            ranges.append((key, lo, hi))
+            values[key] = 0.5 * (lo + hi)
+        else:
+            values[key] = _number(source, key, value)
     try:
         params = OperatorParams(**values)
+        for key, lo, hi in ranges:  # both ends must be valid people, not only the middle
+            OperatorParams(**{**values, key: lo})
+            OperatorParams(**{**values, key: hi})
     except UserError as exc:
         raise UserError(f"{source}: {exc}") from None
-    return OperatorModel(params, source)
+    return OperatorModel(params, source, name, tuple(ranges))
 
 
-def load_operator(path: str | Path | None) -> OperatorModel:
-    """The model of ``--operator FILE`` (the defaults when ``path`` is None)."""
-    if path is None:
-        return default_operator()
-    p = Path(path)
+def load_operator(spec: str | Path | None) -> OperatorModel:
+    """The model of ``--operator NAME|FILE``: a shipped family by name (:func:`families`), or a
+    TOML file by path; the careful family when ``spec`` is None."""
+    if spec is None:
+        spec = DEFAULT_FAMILY
+    text = str(spec)
+    shipped = FAMILIES_DIR / f"{text}.toml"
+    if "/" not in text and not text.endswith(".toml") and shipped.is_file():
+        return parse_operator(shipped.read_text(encoding="utf-8"), f"operators/{text}.toml", text)
+    p = Path(spec)
+    if not p.exists() and p.suffix != ".toml":
+        raise UserError(f"--operator {text}: no such family or file; expected a TOML file or one of: "
+                        f"{', '.join(families())}")
     try:
-        text = p.read_text(encoding="utf-8")
+        content = p.read_text(encoding="utf-8")
     except OSError as exc:
-        raise UserError(f"--operator {path}: cannot read it ({exc.strerror or exc})") from None
-    return parse_operator(text, str(path))
+        raise UserError(f"--operator {text}: cannot read it ({exc.strerror or exc})") from None
+    return parse_operator(content, text, p.stem)
+
+
+def load_operators(spec: str | None) -> tuple[OperatorModel, ...]:
+    """``--operator careful,bci,tremor`` (names or files, comma-separated): each family once,
+    in the order given; names must differ (they label the report's rows)."""
+    items = [t.strip() for t in (spec or DEFAULT_FAMILY).split(",") if t.strip()]
+    if not items:
+        raise UserError("--operator: expected a family name or a TOML file; families: "
+                        f"{', '.join(families())}")
+    models = [load_operator(item) for item in dict.fromkeys(items)]
+    names = [m.name for m in models]
+    clash = sorted({n for n in names if names.count(n) > 1})
+    if clash:
+        raise UserError(f"--operator: two families named {', '.join(clash)}; rename a file")
+    return tuple(models)
 
 
 @dataclass

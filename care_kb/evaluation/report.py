@@ -59,8 +59,15 @@ def _fmt(x: float | None, digits: int = 1) -> str:
     return "–" if x is None else f"{x:.{digits}f}"
 
 
-def _row(summary: Sequence[dict[str, Any]], task: str, mode: str) -> dict[str, Any] | None:
-    return next((r for r in summary if r["task"] == task and r["mode"] == mode), None)
+def _row(summary: Sequence[dict[str, Any]], task: str, mode: str,
+         operator: str | None = None) -> dict[str, Any] | None:
+    return next((r for r in summary if r["task"] == task and r["mode"] == mode
+                 and operator in (None, r.get("operator"))), None)
+
+
+def operator_names(results: Sequence[TrialResult]) -> list[str]:
+    """The operator families of ``results``, in the order they first appear."""
+    return list(dict.fromkeys(r.operator for r in results))
 
 
 def plotted_trial(results: Sequence[TrialResult], task: str, mode: str) -> TrialResult | None:
@@ -70,8 +77,10 @@ def plotted_trial(results: Sequence[TrialResult], task: str, mode: str) -> Trial
 
 
 # ------------------------------------------------------------------------- markdown
-def table1(summary: Sequence[dict[str, Any]], tasks: Sequence[str], modes: Sequence[str]) -> str:
-    """Thesis Table 1, both modes side by side: success and completion time (mean ± std, median)."""
+def table1(summary: Sequence[dict[str, Any]], tasks: Sequence[str], modes: Sequence[str],
+           operator: str | None = None) -> str:
+    """Thesis Table 1, both modes side by side: success and completion time (mean ± std, median),
+    of one operator family (``operator``; None: the first row of each task and mode)."""
     head = ["Activity"]
     for mode in modes:
         head += [f"{mode}: success", f"{mode}: average time (s)", f"{mode}: median (s)"]
@@ -80,7 +89,7 @@ def table1(summary: Sequence[dict[str, Any]], tasks: Sequence[str], modes: Seque
     for task in tasks:
         cells = [TASK_TITLES.get(task, task)]
         for mode in modes:
-            row = _row(summary, task, mode)
+            row = _row(summary, task, mode, operator)
             if row is None:
                 cells += ["–", "–", "–"]
                 continue
@@ -96,7 +105,7 @@ def table1(summary: Sequence[dict[str, Any]], tasks: Sequence[str], modes: Seque
 
 
 def metrics_table(summary: Sequence[dict[str, Any]]) -> str:
-    head = ["task", "mode", "metric", "n", "mean", "median", "std", "IQR", "min", "max"]
+    head = ["operator", "task", "mode", "metric", "n", "mean", "median", "std", "IQR", "min", "max"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in summary:
         for metric in METRICS:
@@ -106,6 +115,7 @@ def metrics_table(summary: Sequence[dict[str, Any]]) -> str:
                 "| "
                 + " | ".join(
                     [
+                        row.get("operator", ""),
                         row["task"],
                         row["mode"],
                         LABELS[metric],
@@ -124,10 +134,11 @@ def metrics_table(summary: Sequence[dict[str, Any]]) -> str:
 
 
 def variants_table(summary: Sequence[dict[str, Any]]) -> str:
-    lines = ["| task | mode | condition | success |", "|---|---|---|---|"]
+    lines = ["| operator | task | mode | condition | success |", "|---|---|---|---|---|"]
     for row in summary:
         for name, v in row["variants"].items():
-            lines.append(f"| {row['task']} | {row['mode']} | {name} | {v['successes']}/{v['trials']} |")
+            lines.append(f"| {row.get('operator', '')} | {row['task']} | {row['mode']} | {name} "
+                         f"| {v['successes']}/{v['trials']} |")
     return "\n".join(lines)
 
 
@@ -150,15 +161,16 @@ def _spread(rows: Sequence[TrialResult], key: str, scale: float = 1.0) -> str:
 def pour_table(results: Sequence[TrialResult], modes: Sequence[str]) -> str:
     """The pours as the liquid shows them, per mode: success (Wilson 95 %), and the medians
     (range) of what went into the bowl, what was spilled, and how long it poured."""
-    lines = ["| mode | trials | success (95 % interval) | in the bowl, mL | spilled, mL "
-             "| spilled, % of poured | pouring, s | largest tilt, ° |", "|---|---|---|---|---|---|---|---|"]
-    for mode in modes:
-        rows = [r for r in results if r.task == "pour" and r.mode == mode and "poured_ml" in r.judge]
+    lines = ["| operator | mode | trials | success (95 % interval) | in the bowl, mL | spilled, mL "
+             "| spilled, % of poured | pouring, s | largest tilt, ° |", "|" + "---|" * 9]
+    for operator, mode in ((o, m) for o in operator_names(results) for m in modes):
+        rows = [r for r in results if r.task == "pour" and r.mode == mode and r.operator == operator
+                and "poured_ml" in r.judge]
         if not rows:
             continue
         wins = sum(r.success for r in rows)
         lo, hi = wilson(wins, len(rows))
-        lines.append(f"| {mode} | {len(rows)} | {wins / len(rows):.0%} ({lo:.0%}–{hi:.0%}) "
+        lines.append(f"| {operator} | {mode} | {len(rows)} | {wins / len(rows):.0%} ({lo:.0%}–{hi:.0%}) "
                      f"| {_spread(rows, 'poured_ml')} | {_spread(rows, 'spilled_ml')} "
                      f"| {_spread(rows, 'spill_fraction', 100.0)} | {_spread(rows, 'pour_seconds')} "
                      f"| {_spread(rows, 'max_tilt_deg')} |")
@@ -175,13 +187,13 @@ def markdown(
 ) -> str:
     tasks = [t for t in config.simulated_tasks if any(r["task"] == t for r in summary)]
     summary = [r for r in summary if r["task"] in tasks]  # other studies' rows: their own section
-    op = config.operator
+    names = [op.name for op in config.operators]
     parts = [
         "# Shared autonomy against direct control: a simulated-operator study",
         "",
         f"{len(results)} trials: tasks {', '.join(tasks) or '–'}, modes {', '.join(config.modes)}, "
         f"{config.trials} trial(s) each, seed {config.seed} (trial seeds {config.seed}·1000 + index), "
-        f"operator {op.source}, time limits "
+        f"operator famil{'y' if len(names) == 1 else 'ies'} {', '.join(names)}, time limits "
         + ", ".join(f"{t} {config.time_limits[t]:.0f} s" for t in tasks)
         + f". Wall time {wall_seconds:.0f} s on {config.workers} worker(s), the trials' CPU time "
         f"{sum(r.cpu_seconds for r in results):.0f} s"
@@ -189,8 +201,12 @@ def markdown(
         "",
         "## Table 1: success and completion time",
         "",
-        table1(summary, tasks, config.modes),
-        "",
+    ]
+    for name in names:
+        if len(names) > 1:
+            parts += [f"### Operator: {name}", ""]
+        parts += [table1(summary, tasks, config.modes, name), ""]
+    parts += [
         "Completion time is simulated seconds from the start to the moment the task's outcome "
         "held (successful trials only). The thesis column is Table 1 of the thesis: people with "
         "a SpaceMouse and shared autonomy, in OpenRAVE — a reference, not a like-for-like figure.",
@@ -227,12 +243,19 @@ def markdown(
     ]
     if figures:
         parts += ["## Figures", ""]
+        if len(names) > 1:
+            parts += [f"Of the first operator family, {names[0]}.", ""]
         for name in figures:
             parts += [f"![{name}]({name})", ""]
     for extra in extras:
         if extra.markdown:
             parts += [extra.markdown.rstrip(), ""]
-    parts += ["## Operator model", "", "```", json.dumps(op.to_dict()["params"], indent=1), "```", ""]
+    parts += ["## Operator model", ""]
+    for op in config.operators:
+        model = op.to_dict()
+        parts += [f"{op.name} ({op.source}); ranges drawn per trial from the trial seed: "
+                  + (", ".join(f"{k} {lo:g}–{hi:g}" for k, (lo, hi) in model["ranges"].items()) or "none"),
+                  "", "```", json.dumps(model["params"], indent=1), "```", ""]
     return "\n".join(parts)
 
 
@@ -362,12 +385,13 @@ def write_report(
     written: list[Path] = []
     figures: list[str] = []
     tasks = [t for t in config.simulated_tasks if any(r.task == t for r in results)]
+    drawn = [r for r in results if r.operator == config.operator.name] or list(results)  # figures: family 1
     if results:
-        times_figure(results, tasks, config.modes, out / "times.png")
+        times_figure(drawn, tasks, config.modes, out / "times.png")
         figures.append("times.png")
         for task in tasks:
             name = f"paths_{task}.png"
-            if paths_figure(results, task, config.modes, out / name):
+            if paths_figure(drawn, task, config.modes, out / name):
                 figures.append(name)
     for extra in extras:
         for name, draw in extra.figures.items():

@@ -58,10 +58,15 @@ class StudyConfig:
     modes: tuple[str, ...] = MODES
     trials: int = DEFAULT_TRIALS
     seed: int = 0
-    operator: OperatorModel = field(default_factory=default_operator)
+    operators: tuple[OperatorModel, ...] = field(default_factory=lambda: (default_operator(),))
     time_limits: dict[str, float] = field(default_factory=lambda: dict(TIME_LIMITS))
     workers: int = 2
     quick: bool = False
+
+    @property
+    def operator(self) -> OperatorModel:
+        """The first operator family (the only one, unless several were asked for)."""
+        return self.operators[0]
 
     @property
     def simulated_tasks(self) -> tuple[str, ...]:
@@ -78,6 +83,7 @@ class StudyConfig:
             "trials": self.trials,
             "seed": self.seed,
             "operator": self.operator.to_dict(),
+            "operators": [op.to_dict() for op in self.operators],
             "time_limits": dict(self.time_limits),
             "workers": self.workers,
             "quick": self.quick,
@@ -111,7 +117,8 @@ def trial_seed(seed: int, index: int) -> int:
 
 
 def trial_specs(config: StudyConfig) -> list[TrialSpec]:
-    """Every trial of the study, in report order."""
+    """Every trial of the study, in report order: per operator family, the same trial seeds
+    (the same placements), each family's person drawn from the trial seed."""
     if not 1 <= config.trials <= MAX_TRIALS:
         raise UserError(f"--trials: expected 1..{MAX_TRIALS}, got {config.trials}")
     return [
@@ -121,9 +128,11 @@ def trial_specs(config: StudyConfig) -> list[TrialSpec]:
             i,
             trial_seed(config.seed, i),
             config.time_limits[task],
-            config.operator.params,
+            op.draw(trial_seed(config.seed, i)),
             record_path=True,
+            family=op.name,
         )
+        for op in config.operators
         for task in config.simulated_tasks
         for mode in config.modes
         for i in range(config.trials)
@@ -173,7 +182,7 @@ def run_study(config: StudyConfig, progress: Progress | None = None) -> list[Tri
                 collect(out)
     if errors:
         raise TrialError(f"{len(errors)} trial(s) raised:\n" + "\n".join(errors))
-    results.sort(key=lambda r: order[(r.task, r.mode, r.index)])
+    results.sort(key=lambda r: order[(r.operator, r.task, r.mode, r.index)])
     return results
 
 

@@ -39,10 +39,12 @@ class TrialSpec:
     time_limit: float
     operator: OperatorParams = field(default_factory=OperatorParams)
     record_path: bool = False
+    family: str = "careful"
+    """The operator family's name (``operators/NAME.toml``): the report's ``operator`` column."""
 
     @property
-    def key(self) -> tuple[str, str, int]:
-        return self.task, self.mode, self.index
+    def key(self) -> tuple[str, str, str, int]:
+        return self.family, self.task, self.mode, self.index
 
 
 @dataclass
@@ -71,6 +73,8 @@ class TrialResult:
     wall_seconds: float
     cpu_seconds: float = 0.0
     path: dict[str, list[list[float]]] | None = None
+    operator: str = "careful"
+    """The operator family that ran it."""
 
     def to_dict(self, with_path: bool = True) -> dict[str, Any]:
         out = asdict(self)
@@ -133,6 +137,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         wall_seconds=round(time.perf_counter() - started, 2),
         cpu_seconds=round(time.process_time() - cpu_started, 2),
         path={"executed": executed, "command": command} if spec.record_path else None,
+        operator=spec.family,
     )
 
 

@@ -24,9 +24,9 @@ from care_kb.inference import IntentionEngine
 from care_kb.kb import KnowledgeBase
 from care_kb.sim.executor import Executor
 
-SEEN_FACTS = {"holding", "filled", "volume", "pouring", "stream", "open"}
+SEEN_FACTS = {"holding", "filled", "volume", "pouring", "stream", "opening"}
 """What a person sees: what the hand holds, the containers' levels (and so whether they are
-filled), the streams out of them and where they land, open drawers."""
+filled), the streams out of them and where they land, how far drawers are out."""
 INTERNALS = (Session, Controller, IntentionEngine, Executor, StepReport)
 
 

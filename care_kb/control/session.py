@@ -102,6 +102,7 @@ class Session:
         self.kinematics = Kinematics(robot, seed=seed)
         self.sim = Executor(kb, mode="kinematic", gui=not headless, robot=robot,
                             manipulator=self.manipulator)
+        self.drawer_travel = drawer_travels(kb, self.sim)  # how far out a person sees a drawer
         held = held_objects(kb, self.manipulator)
         if held:  # the world starts with an object in hand: the hand at its grasp, bound to it
             q0 = holding_configuration(self.kinematics, kb, held[0], self.sim.joint_positions())
@@ -158,11 +159,12 @@ class Session:
 
 
 def observe(session: Session) -> Any:
-    """What a person watching the scene sees: object poses, what the hand holds, how much is
-    in each container (``volume``, m³, the level they see; ``filled`` when it is not empty),
-    the streams pouring out of them (``pouring``, m³/s; ``stream``, where each lands) and
-    open drawers — never the
-    controller's activity or phase, nor a fact only the controller writes."""
+    """What a person watching the scene sees, read off the simulated world: object poses, the
+    hand (from the arm's joints), what the hand holds, how much is in each container
+    (``volume``, m³, the level they see; ``filled`` when it is not empty), the streams pouring
+    out of them (``pouring``, m³/s; ``stream``, where each lands) and how far each drawer is
+    out (``opening``, a fraction of its travel) — never the controller's activity or phase,
+    nor a fact only the controller writes (the KB's ``care:open`` is an activity's effect)."""
     from care_kb.devices.base import Observation
 
     kb = session.world
@@ -172,12 +174,22 @@ def observe(session: Session) -> Any:
     pouring = {c: liquids.flowing(c) for c in liquids.models}
     stream = {s.source: s.landing.copy() for s in liquids.streams}
     filled = {c: filled_with(kb, liquids, c) is not None for c in liquids.models}
-    opened = {d: kb.value(d, CARE.open) is True for d in kb.instances(CARE.Articulated)}
-    ee = session.controller.ee
+    opening = {d: sim.joint_value(d) / travel for d, travel in session.drawer_travel.items()}
+    ee = session.kinematics.fk(sim.joint_positions())
     return Observation(
         ee_position=ee[:3, 3].copy(),
         objects={name: sim.object_pose(name) for name in sim.objects},
         ee_pose=ee.copy(),
         facts={"holding": sim.bound, "filled": filled, "volume": volume, "pouring": pouring, "stream": stream,
-               "open": opened},
+               "opening": opening},
     )
+
+
+def drawer_travels(kb: KnowledgeBase, sim: Executor) -> dict[str, float]:
+    """Each simulated drawer's travel (m, from its closed to its open handle)."""
+    out: dict[str, float] = {}
+    for d in kb.instances(CARE.Articulated):
+        closed, opened = kb.relative_pose(d, CARE.handleClosed), kb.relative_pose(d, CARE.handleOpen)
+        if d in sim.objects and closed is not None and opened is not None:
+            out[d] = float(np.linalg.norm(opened[:3, 3] - closed[:3, 3]))
+    return out

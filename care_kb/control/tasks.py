@@ -1,9 +1,15 @@
 """The tasks of the thesis's study (5.3) as a person would go about them, and their success tests.
 
 A task gives the scripted operator its sub-goals — functions of what a person sees (object
-poses, what the hand holds, whether a container is full or a drawer open) — and a success
-test on the simulator's geometry and the KB's facts. The operator never sees the controller:
-it aims at the object; the shared-autonomy constraints make the motion precise.
+poses, what the hand holds, the level in a container, the stream out of it, how far a drawer
+is out) — and a success test on the simulator's geometry and the KB's facts. The operator
+never sees the controller: it aims where a person would, at points of an object's visible
+shape (:mod:`care_kb.control.sight`: the bottle's middle, its mouth, the wiper's blade, the
+glass's surface), never at the object database's grasp, tool or pouring frames; the
+shared-autonomy constraints make the motion precise.
+
+One thing the person does know about shared autonomy, because the thesis's participants were
+told it (4.5.2): moving the bottle on toward the bowl tilts it (``steady_pour``).
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from care_kb.control.sight import far_end, near_end, visible_centre, visible_top
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import SubGoal
 from care_kb.errors import UserError
@@ -43,10 +50,10 @@ def holding(name: str) -> Callable[[Observation], bool]:
     return lambda o: o.facts.get("holding") == name
 
 
-def _seen(o: Observation, fact: str, name: str) -> bool:
-    """A per-object fact a person sees (a full container, an open drawer)."""
-    table = o.facts.get(fact, {})
-    return bool(table.get(name)) if isinstance(table, dict) else False
+def seen_opening(o: Observation, name: str) -> float:
+    """How far out (a fraction of its travel) the person sees drawer ``name``."""
+    table = o.facts.get("opening", {})
+    return float(table.get(name, 0.0)) if isinstance(table, dict) else 0.0
 
 
 def seen_volume(o: Observation, name: str) -> float:
@@ -72,18 +79,17 @@ def not_holding(o: Observation) -> bool:
     return o.facts.get("holding") is None
 
 
-def _grasp_point(kb: KnowledgeBase, name: str) -> Callable[[Observation], Array]:
-    """Where a person aims to take an object: its grasp height on the side facing them."""
-    grasp = kb.grasps(name)[0].frame
-    height = float(grasp[2, 3])
-    return lambda o: o.position_of(name) + np.array([0.0, 0.0, height])
+def _object_centre(kb: KnowledgeBase, name: str) -> Callable[[Observation], Array]:
+    """Where a person aims to take an object: at the object, the middle of what they see."""
+    centre = visible_centre(kb, name)
+    return _point_in(name, centre)
 
 
 def in_front_of(kb: KnowledgeBase, name: str, distance: float = 0.16) -> Callable[[Observation], Array]:
-    """A point at the object's grasp height, ``distance`` from it toward the arm's base (the
+    """A point level with the object's middle, ``distance`` from it toward the arm's base (the
     person's side): a person brings the open hand level with the object before moving in, so
     that the fingers do not come down on it from above."""
-    height = float(kb.grasps(name)[0].frame[2, 3])
+    height = float(visible_centre(kb, name)[2])
     base = kb.pose(kb.instances(CARE.Manipulator)[0])[:3, 3]
 
     def target(o: Observation) -> Array:
@@ -130,7 +136,7 @@ def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
     return [
         SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=holding("bottle"),
                 label="in front of bottle"),
-        SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=holding("bottle"),
+        SubGoal(_object_centre(kb, "bottle"), tolerance=0.005, done=holding("bottle"),
                 patience=PATIENCE, label="reach bottle"),
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.10], latch=True, tolerance=0.02, dwell=0.1,
                 label="lift"),
@@ -237,7 +243,7 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
     return [
         SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=holding("bottle"),
                 label="in front of bottle"),
-        SubGoal(_grasp_point(kb, "bottle"), tolerance=0.005, done=holding("bottle"),
+        SubGoal(_object_centre(kb, "bottle"), tolerance=0.005, done=holding("bottle"),
                 patience=PATIENCE, label="reach bottle"),
         # Well clear of the desk (the autonomous lift stops at the place clearance).
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.12], latch=True, tolerance=0.02,
@@ -277,17 +283,19 @@ def seen_upright(name: str, within: float = math.radians(10.0)) -> Callable[[Obs
 
 
 def pour_toward(kb: KnowledgeBase, source: str, goal: str, past: float = 0.20) -> Goal:
-    """Where a person pouring heads: the mouth of the held ``source`` over ``goal`` and on,
-    ``past`` beyond it along the line they see from the mouth to the goal, at the mouth's
-    height (at least 15 cm above the goal). The hand target carries the mouth's offset from
-    the hand as it is when they set off (the sub-goal latches it: following the offset as the
-    bottle tilts made 5 of 20 placements miss the bowl, against 2 latched)."""
-    toolframe = kb.relative_pose(source, CARE.toolframe)
-    assert toolframe is not None
+    """Where a person pouring heads: the mouth of the held ``source`` (the middle of its top, as
+    they see it) over the middle of ``goal``'s opening and on, ``past`` beyond it along the line
+    they see from the mouth to the goal, at the mouth's height (at least 15 cm above the goal's
+    base). The hand target carries the mouth's offset from the hand as it is when they set off
+    (the sub-goal latches it: following the offset as the bottle tilts made 5 of 20
+    placements miss the bowl, against 2 latched)."""
+    top = np.append(visible_top(kb, source), 1.0)
+    opening = np.append(visible_top(kb, goal), 1.0)
 
     def target(o: Observation) -> Array:
-        mouth = (np.asarray(o.objects[source]) @ toolframe)[:3, 3]
-        centre = o.position_of(goal)
+        mouth = (np.asarray(o.objects[source]) @ top)[:3]
+        centre = (np.asarray(o.objects[goal]) @ opening)[:3]
+        centre[2] = o.position_of(goal)[2]
         on = centre - mouth
         on[2] = 0.0
         n = float(np.linalg.norm(on))
@@ -311,13 +319,13 @@ def _pour_done(kb: KnowledgeBase, sim: Any) -> bool:
 
 
 def _tool_at(kb: KnowledgeBase, tool: str, where: Goal) -> Goal:
-    """Move the hand so that the held tool's working edge goes to ``where``: a person watches
-    the blade, not the palm (the offset between them is seen, not known)."""
-    toolframe = kb.relative_pose(tool, CARE.toolframe)
-    assert toolframe is not None
+    """Move the hand so that the held tool's blade (its far end, :func:`~care_kb.control.sight.far_end`)
+    goes to ``where``: a person watches the blade, not the palm (the offset between them is
+    seen, not known)."""
+    blade = np.append(far_end(kb, tool), 1.0)
 
     def target(o: Observation) -> Array:
-        edge = (np.asarray(o.objects[tool]) @ toolframe)[:3, 3]
+        edge = (np.asarray(o.objects[tool]) @ blade)[:3]
         return where(o) - (edge - o.ee_position)
 
     return target
@@ -341,10 +349,10 @@ def wipe_stroke(kb: KnowledgeBase, window: Array | None = None) -> tuple[Array, 
 def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
     left, right, toward_robot = wipe_stroke(kb)
     home = kb.pose("wiper")[:3, 3].copy()
-    into = -0.02 * toward_robot  # a person presses lightly into the glass as they sweep
+    into = np.zeros(3)  # the sweep runs on the glass's surface, as the person sees it
     blade = _tool_at  # shorthand
     return [
-        SubGoal(_point_in("wiper", kb.grasps("wiper")[0].frame[:3, 3] - [0.0, 0.0, 0.08]),
+        SubGoal(_point_in("wiper", near_end(kb, "wiper")),
                 tolerance=0.005, done=holding("wiper"), patience=PATIENCE,
                 label="reach wiper"),
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.15], latch=True, tolerance=0.02, dwell=0.1,
@@ -373,15 +381,24 @@ def _wipe_done(kb: KnowledgeBase, sim: Any) -> bool:
 
 
 # ------------------------------------------------------------------------------- drawer
+SEEN_OUT = 0.95
+"""A person pulling a drawer stops when they see it this far out (a fraction of its travel):
+as far as it goes."""
+PULL = 0.42
+"""How far (m) past the closed handle a person pulls: on past the drawer's end, which stops it."""
+
+
 def _drawer_goals(kb: KnowledgeBase) -> list[SubGoal]:
-    """A person comes at the handle from the front, then pulls it out along the drawer."""
+    """A person comes at the handle (the bar they see on the drawer's front, where it is when
+    closed) from the front, then pulls it out along the way the front faces until they see it
+    all the way out."""
     closed = kb.relative_pose("drawer", CARE.handleClosed)
     opened = kb.relative_pose("drawer", CARE.handleOpen)
     assert closed is not None and opened is not None
     out = opened[:3, 3] - closed[:3, 3]
-    out /= np.linalg.norm(out)  # the pulling direction, in the drawer frame
+    out /= np.linalg.norm(out)  # the way the drawer's front faces, in the drawer frame
     handle = closed[:3, 3]
-    beyond = opened[:3, 3] + 0.12 * out  # a person pulls on past the end, the fixture stops it
+    beyond = handle + PULL * out
     drawer0 = kb.pose("drawer")
 
     def at(local: Array) -> Callable[[Observation], Array]:
@@ -392,8 +409,8 @@ def _drawer_goals(kb: KnowledgeBase) -> list[SubGoal]:
                 label="in front of handle"),
         SubGoal(at(handle + 0.06 * out), tolerance=0.003, done=holding("drawer"),
                 patience=PATIENCE, label="reach handle"),
-        SubGoal(at(beyond), tolerance=0.003, done=lambda o: _seen(o, "open", "drawer"), timeout=30.0,
-                label="pull open"),
+        SubGoal(at(beyond), tolerance=0.003, done=lambda o: seen_opening(o, "drawer") >= SEEN_OUT,
+                timeout=30.0, label="pull open"),
         SubGoal(lambda o: o.ee_position + [-0.10, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]
 

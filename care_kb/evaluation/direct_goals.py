@@ -13,8 +13,11 @@ bottle, so those targets are functions of the observation: the hand pose that pu
 object, as it is held now, at the wanted pose (``wanted · object⁻¹ · hand``).
 
 Nothing here reads the controller or the session: only the KB as it stands before the trial
-(object poses and class geometry — sizes, grasp frames, the bowl's pouring frame) and the
-observations during it.
+(object poses and what a person sees of their shapes, :mod:`care_kb.control.sight` — the
+bottle's mouth, the bowl's opening, the wiper's blade) and the observations during it. One ODB
+frame is still used: how to hold a thing. Without shared autonomy the person must turn the
+hand to a way of holding the bottle, the wiper or the handle, and the object's grasp frame
+(the first by label) stands for the way a person knows.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from care_kb.control.sight import far_end, visible_top
 from care_kb.control.tasks import (
     GLASS,
     pick_place_spot,
@@ -44,9 +48,10 @@ from .operator import DirectGoal
 Array = np.ndarray
 Goal = Callable[[Observation], Array]
 
-POUR_HEIGHT = 0.20
-"""How far (m) above the bowl's pouring frame a direct-mode person holds the bottle's rim while
-tilting it: high enough that the upright bottle's base clears the bowl's wall and the desk."""
+POUR_HEIGHT = 0.27
+"""How far (m) above the middle of the bowl's opening a direct-mode person holds the bottle's
+mouth while tilting it: high enough that the upright bottle's base clears the bowl's wall and
+the desk."""
 POUR_TILT = math.radians(120.0)
 """How far a direct-mode person would tilt the bottle over the bowl, at most: they tilt toward
 it until the stream is steady, hold, and stop when they see the glass's worth in the bowl
@@ -99,7 +104,7 @@ def _object_to(name: str, wanted: Array) -> Goal:
 
 def _stream_into(source: str, goal: str) -> Callable[[Observation, Array], Array]:
     """A person watching the stream out of ``source`` moves the hand level by how far it lands
-    from the middle of ``goal``'s opening (its toolframe, as they see the bowl)."""
+    from the middle of ``goal``'s opening (its axis, as they see the bowl)."""
     def aim(o: Observation, target: Array) -> Array:
         landing = seen_stream(o, source)
         if landing is None:
@@ -171,24 +176,22 @@ def pour_goals(kb: KnowledgeBase) -> list[DirectGoal]:
     goals, _ = _pick(kb, "bottle")
     home = kb.pose("bottle")
     bowl = kb.pose("bowl")
-    tool = kb.relative_pose("bottle", CARE.toolframe)
-    bowl_tool = kb.relative_pose("bowl", CARE.toolframe)
-    pouring = kb.relative_pose("bowl", CARE.pouringFrame)
-    assert tool is not None and bowl_tool is not None and pouring is not None
-    P = (bowl @ pouring)[:3, 3]
+    mouth = visible_top(kb, "bottle")  # the bottle's mouth, in its frame
+    opening = (bowl @ np.append(visible_top(kb, "bowl"), 1.0))[:3]  # the bowl's, in the world
+    P = opening
     away = home[:3, 3] - bowl[:3, 3]
     away[2] = 0.0
     away /= np.linalg.norm(away)
-    # Upright beside the bowl, the rim 16 cm from the bowl's axis and POUR_HEIGHT above the
-    # pouring frame: the bottle's base clears the bowl's wall. Then the rim over the bowl at that
+    # Upright beside the bowl, the mouth 16 cm from the bowl's axis and POUR_HEIGHT above its
+    # opening: the bottle's base clears the bowl's wall. Then the rim over the bowl at that
     # height, tilting about it: the person turns the bottle (slowly) and moves it (quickly) at
     # once, so a rim lowered while the bottle is still upright would put its base into the desk
     # (the motion safety's contact hold then stops the arm there).
     lift = np.array([0.0, 0.0, POUR_HEIGHT])
-    beside = make_pose(np.eye(3), P + 0.16 * away + lift - tool[:3, 3])
-    axis = pour_axis(beside, bowl, (bowl @ bowl_tool)[:3, 3])
+    beside = make_pose(np.eye(3), P + 0.16 * away + lift - mouth)
+    axis = pour_axis(beside, bowl, opening)
     over = P + lift
-    tilted = rotate_about_line(make_pose(np.eye(3), over - tool[:3, 3]), over, axis, POUR_TILT)
+    tilted = rotate_about_line(make_pose(np.eye(3), over - mouth), over, axis, POUR_TILT)
     goals += [
         _g(_object_to("bottle", beside), "beside bowl", True, tolerance=0.02, dwell=0.1),
         _g(steady_pour("bottle", _object_to("bottle", tilted), _object_to("bottle", beside),
@@ -204,13 +207,12 @@ def wipe_goals(kb: KnowledgeBase) -> list[DirectGoal]:
     goals, _ = _pick(kb, "wiper")
     home = kb.pose("wiper")
     window = kb.pose("window")
-    tool = kb.relative_pose("wiper", CARE.toolframe)
-    assert tool is not None
+    blade = far_end(kb, "wiper")
     left, right, toward_robot = wipe_stroke(kb, window)
     flat = window[:3, :3]  # the wiper's edge (its +x end) square to the glass
 
     def edge_at(point: Array) -> Array:
-        return make_pose(flat, point - flat @ tool[:3, 3])
+        return make_pose(flat, point - flat @ blade)
 
     def on_glass(point: Array, label: str, dwell: float = 0.1) -> DirectGoal:
         return _g(_object_to("wiper", edge_at(point)), label, True, tolerance=0.015, dwell=dwell,

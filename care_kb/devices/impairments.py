@@ -101,7 +101,7 @@ class Impairments:
         p = self.p
         dt = 0.0 if self._last_now is None else max(0.0, now - self._last_now)
         self._last_now = now
-        if now < self._pause_until:
+        if now < self._pause_until - 1e-9:  # the clock's float steps: exactly the duration
             return True
         if p.pause_rate > 0.0 and p.pause_duration > 0.0 and \
                 self._rng.random() < 1.0 - math.exp(-p.pause_rate * dt):

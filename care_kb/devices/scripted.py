@@ -148,10 +148,11 @@ class OperatorParams:
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
-            if name == "direction_bias" and math.isfinite(value) and abs(value) <= math.pi:
-                continue
-            if not (math.isfinite(value) and value >= 0.0):
-                expected = "a finite angle within ±π" if name == "direction_bias" else "a finite number >= 0"
+            if name == "direction_bias":  # an angle, to either side
+                ok, expected = math.isfinite(value) and abs(value) <= math.pi, "a finite angle within ±π"
+            else:
+                ok, expected = math.isfinite(value) and value >= 0.0, "a finite number >= 0"
+            if not ok:
                 raise UserError(f"scripted operator: {name} expected {expected}, got {value}")
         if self.max_speed <= 0.0 or self.noise_tau <= 0.0:
             raise UserError("scripted operator: max_speed and noise_tau must be > 0")

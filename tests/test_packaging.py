@@ -35,6 +35,8 @@ def test_wheel_ships_the_data_directories(installed: Path) -> None:
     assert (data / "domains" / "pddl" / "care.pddl").is_file()
     assert sorted(p.name for p in (data / "sim" / "scenes").glob("*.ttl"))
     assert list((data / "objects").glob("*.ttl"))
+    families = installed / "care_kb" / "evaluation" / "operators"
+    assert sorted(p.name for p in families.glob("*.toml")) == ["bci.toml", "careful.toml", "tremor.toml"]
 
 
 def test_installed_cli_runs_from_another_directory(installed: Path, tmp_path: Path) -> None:

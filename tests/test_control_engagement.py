@@ -60,8 +60,9 @@ def test_commitment_needs_the_posterior_sure_and_the_user_moving_toward_it():
         beta = engagement.posterior.params.beta
         engagement.belief = Belief((pick,), (1.0,))  # the only candidate: probability 1
         evidence[key_of(pick)] = -beta * 0.05  # the hand moved 5 cm away from it
-        assert not engagement.committed(pick, grasp=True)
-        assert engagement.committed(pick)  # a fixture may go on: it is selected
+        assert not engagement.committed(pick, grasp=True) and not engagement.committed(pick)
+        evidence[key_of(pick)] = -beta * 0.01  # a little away (a lift before a pour)
+        assert engagement.committed(pick) and not engagement.committed(pick, grasp=True)
         evidence[key_of(pick)] = beta * COMMIT_PROGRESS * 0.5
         assert not engagement.committed(pick, grasp=True)
         evidence[key_of(pick)] = beta * COMMIT_PROGRESS * 2.0

@@ -12,8 +12,8 @@ The rules (issue 18), each for a mistake a person would not forgive:
 
 * **Commitment.** An activity is served blended by the confidence in its first phase only.
   Going on past it — a full-strength virtual fixture, a tilt — waits while the posterior
-  does not select it; a grasp waits until the posterior is sure of it (the arbiter's
-  ``full``) *and* the user's own commands made net progress toward it
+  does not select it or the user moves away from it; a grasp waits until the posterior is
+  sure of it (the arbiter's ``full``) *and* the user's own commands made net progress toward it
   (:data:`COMMIT_PROGRESS` of the posterior's evidence): with one object in reach the
   posterior is 1 whatever the user does, and only the evidence says they move toward it. So
   the bowl is not grasped while the user lines up in front of the bottle behind it, and a
@@ -63,6 +63,12 @@ retreating from the bottle it just put down has negative evidence), while how mu
 user moves toward this candidate than toward the others is the posterior's to say — the
 evidence toward a pouring frame well below the carried bottle's rim grows by only
 ``β·L·cos θ`` with a steep ``θ``."""
+RETREAT_PROGRESS = 0.02
+"""Net progress (m) *away* from an activity, in the posterior's memory, past which the user is
+taken to be leaving it: no later phase of it is entered (a hand retreating from the bottle it
+just put down is not pulled back onto the grasp line). Not 0: carrying the bottle level
+toward the bowl makes no progress toward its pouring frame, and the lift before it a little
+away (−1.9 cm at dev seed 4)."""
 OUT_OF_REACH_AFTER = 0.25
 """Seconds the active activity's frame may stay out of reach (IK failing or stalled) before
 the assistance yields: long enough to pass a singular moment, short against a person's
@@ -256,7 +262,8 @@ class Engagement:
         return runner.latched or self.committed(action, grasp=runner.binds_in(index))
 
     def committed(self, action: GroundAction, grasp: bool = False) -> bool:
-        """Whether the posterior selects ``action`` (the arbiter's ``engage``); for a ``grasp``
+        """Whether the posterior selects ``action`` (the arbiter's ``engage``) and the user is
+        not leaving it (:data:`RETREAT_PROGRESS`); for a ``grasp``
         (a phase that binds an object: a discrete step, undone only by a put-down) whether it
         is sure of it (``full``) and the user's commands made :data:`COMMIT_PROGRESS` of net
         progress toward it. An action that dropped out of the feasible set while engaged
@@ -265,10 +272,10 @@ class Engagement:
         params = self.arbiter.params
         if p == 0.0:
             return True
+        evidence = self.posterior.filter.evidence.get(key_of(action), 0.0) / self.posterior.params.beta
         if not grasp:
-            return p >= params.engage
-        evidence = self.posterior.filter.evidence.get(key_of(action), 0.0)
-        return p >= params.full and evidence >= self.posterior.params.beta * COMMIT_PROGRESS
+            return p >= params.engage and evidence >= -RETREAT_PROGRESS
+        return p >= params.full and evidence >= COMMIT_PROGRESS
 
     def may_let_go(self, action: GroundAction, candidates: list[Candidate]) -> bool:
         """Whether the active put-down may let go of the held object now: at full confidence

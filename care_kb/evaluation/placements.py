@@ -13,13 +13,9 @@ direct mode see the very same scene, and so ``pour`` and ``pick-place`` (both in
     apply(kb, placement)                       # one KB transaction, validated
     session = Session(kb, mode="shared", seed=7)
 
-**Variants.** Each family has a few named conditions; trial seed ``s`` gets condition
-``VARIANTS[s % n]`` (consecutive seeds cycle through them, so a study is balanced), and the
-continuous parameters are drawn within that condition's ranges from a generator seeded by
-``(s, family)``. The ranges are in :data:`POURING`, :data:`WIPING` and :data:`DRAWER` and in
-``docs/evaluation.md``; they are modest on purpose — the arm's base is at (0, 0, 0.60), the
-scenes' objects sit 0.72–0.90 m from it, and a side grasp at the far edge of that band is
-close to the iiwa's reach.
+Each family has a few named conditions (``care_kb.evaluation.placement_conditions``: their
+ranges, and how trial seeds cycle through them); a condition's continuous parameters are
+drawn from a generator seeded by ``(seed, family, condition)``.
 
 **Reachable by construction.** A candidate is kept only if (cheap tests first):
 
@@ -34,16 +30,8 @@ close to the iiwa's reach.
 
 otherwise it is drawn again (rejection sampling, at most :data:`MAX_ATTEMPTS` draws). All of
 it is deterministic: the same family and seed give the same placement on any machine, at
-any load, in any worker process.
-
-**"Facing away".** A night stand whose front faces away from the arm cannot be opened by it
-(the handle is behind the carcass), so the thesis's "facing away from the user" is read
-relative to the user's *seat* (``care_kb.sim.camera.user_seat``: beside the pedestal, on its
-−y side): the night stand on the user's side of the arm (bearing −30…−15°), its front turned
-towards +y by 50–60° from facing the arm, far enough that its face is hidden from the seat
-(its outward normal points away from the eye) while the arm, standing nearer, still reaches
-the handle. That condition is checked for every ``away`` placement; "sideways" turns the
-front 25–45° to either side.
+any load, in any worker process. The frames checked for reach are built in
+``care_kb.evaluation.placement_frames``.
 """
 
 from __future__ import annotations
@@ -57,15 +45,22 @@ from typing import Any
 
 import numpy as np
 
-from care_kb.control.tasks import pick_place_spot as task_spot
-from care_kb.control.tasks import wipe_stroke
 from care_kb.errors import UserError
-from care_kb.geometry import invert, make_pose, pour_axis, rot_z, rotate_about_line, symmetric_grasp
+from care_kb.geometry import make_pose, rot_z
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.kb.placement import Footprint, class_footprint, collisions, pose_at, roi_plane
 from care_kb.robot import pedestal_box
 from care_kb.sim.camera import user_seat
 
+from .placement_conditions import DRAWER, FAMILIES, POURING, TASK_FAMILY, WIPING
+from .placement_frames import (
+    DRAWER_IN_STAND,
+    drawer_frames,
+    pick_place_spot,
+    pouring_frames,
+    stand_pose_for,
+    wiping_frames,
+)
 from .reach import ReachChecker
 
 Array = np.ndarray
@@ -81,57 +76,6 @@ PEDESTAL_CLEARANCE = 0.10
 """Gap (m) kept between the night stand and the arm's pedestal."""
 DECIMALS = 4
 """Sampled values are rounded to 0.1 mm / 0.1 mrad before they are checked and reported."""
-
-# ------------------------------------------------------------------------------ ranges
-POURING: dict[str, Any] = {
-    "scene": "pouring",
-    "variants": ("near-bottle-front", "near-bowl-front", "far-bottle-front", "far-bowl-front"),
-    "midpoint_x": (0.72, 0.84),   # the point halfway between the bottle and the bowl (world, m)
-    "midpoint_y": (-0.15, 0.10),
-    "near": (0.16, 0.21),         # centre-to-centre distance, bottle to bowl (m): rims 4.5-9.5 cm apart
-    "far": (0.26, 0.31),          # rims 14.5-19.5 cm apart
-    # The pair's direction, from the one in front to the one behind, about the user's line of
-    # sight to it (deg, + = counter-clockwise). Skewed towards +y: the desk is 0.70 m deep and
-    # the bottle's side grasp needs it >= 0.66 m from the base, so a pair straight along the
-    # line of sight (about 27 deg from +x) does not fit when far apart.
-    "jitter_deg": (-20.0, 40.0),
-}
-"""Pouring scene (tasks ``pour`` and ``pick-place``): the bottle and the bowl on the desk.
-"Bottle in front" puts the bottle between the user's eye and the bowl, along the line of
-sight to the pair give or take ``jitter_deg``; "bowl in front" the reverse."""
-
-WIPING: dict[str, Any] = {
-    "scene": "wiping",
-    "variants": ("window-ccw", "window-cw"),
-    "window_x": (0.74, 0.82),     # the window's frame: the bottom centre of its pane (m)
-    "window_y": (-0.02, 0.06),    # the pane is 0.60 m wide: it stays on the 0.80 m table
-    "window_yaw_deg": (6.0, 25.0),  # about z, counter-clockwise (ccw) or clockwise (cw) seen from above
-    "wiper_x": (0.56, 0.66),
-    "wiper_y": (-0.30, -0.20),
-    "wiper_yaw_deg": (-30.0, 30.0),
-    "max_relative_yaw_deg": 35.0,  # |wiper yaw - window yaw|: the edge meets the glass at most this skew
-}
-"""Wiping scene: the window and the wiper on the table, each turned about the vertical."""
-
-DRAWER: dict[str, Any] = {
-    "scene": "drawer",
-    "variants": ("facing", "sideways-right", "sideways-left", "away"),
-    # Per condition: the distance from the arm's base axis to the drawer front's centre (m,
-    # in xy), that centre's azimuth about the base (deg, 0 = +x) and the turn of the front's
-    # outward normal from pointing at the base (deg, + = towards -y, the user's side).
-    "facing": {"distance": (0.76, 0.86), "bearing_deg": (-15.0, 10.0), "turn_deg": (-8.0, 8.0)},
-    "sideways-right": {"distance": (0.76, 0.84), "bearing_deg": (-15.0, 10.0), "turn_deg": (25.0, 45.0)},
-    "sideways-left": {"distance": (0.76, 0.84), "bearing_deg": (-15.0, 10.0), "turn_deg": (-45.0, -25.0)},
-    # On the user's side of the desk area, turned away from them towards the arm.
-    "away": {"distance": (0.70, 0.76), "bearing_deg": (-30.0, -15.0), "turn_deg": (-60.0, -50.0)},
-}
-"""Drawer scene: the night stand with its drawer, placed by the drawer front's centre and the
-direction its front faces."""
-
-FAMILIES: dict[str, dict[str, Any]] = {"pouring": POURING, "wiping": WIPING, "drawer": DRAWER}
-TASK_FAMILY: dict[str, str] = {"pour": "pouring", "pick-place": "pouring", "wipe": "wiping",
-                               "drawer": "drawer"}
-
 
 # --------------------------------------------------------------------------- placement
 @dataclass(frozen=True)
@@ -262,12 +206,6 @@ def _uniform(rng: np.random.Generator, bounds: Range) -> float:
     return round(float(rng.uniform(bounds[0], bounds[1])), DECIMALS)
 
 
-def _lifted(T: Array, dz: float) -> Array:
-    out = T.copy()
-    out[2, 3] += dz
-    return out
-
-
 def _rounded(pose: tuple[float, ...]) -> tuple[float, float, float, float]:
     x, y, z, yaw = (round(float(v), DECIMALS) for v in pose)
     return x, y, z, yaw
@@ -283,45 +221,6 @@ Sampler = Callable[[_World, np.random.Generator, str], Any]
 
 
 # -------------------------------------------------------------------------- pouring
-def pick_place_spot(kb: KnowledgeBase, bottle: Array, bowl: Array) -> Array:
-    """Where pick-place puts the bottle down (``care_kb.control.tasks``' rule: 12 cm to the
-    freer side), as a pose, with the bottle at ``bottle`` and the bowl at ``bowl``."""
-    poses = {"bottle": bottle, "bowl": bowl}
-    spot = task_spot(kb, lambda name: poses.get(name, kb.pose(name)))
-    return pose_at(float(spot[0]), float(spot[1]), float(bottle[2, 3]))
-
-
-def pouring_frames(kb: KnowledgeBase, bottle: Array, bowl: Array, base: Array
-                   ) -> tuple[list[Array], list[Array]]:
-    """Key frames and the hand's path for pour and pick-place with the bottle at ``bottle`` and
-    the bowl at ``bowl`` (4×4 world poses): (cold-IK frames, the path through them)."""
-    grasp_rel = kb.grasps("bottle")[0].frame
-    height = float(grasp_rel[2, 3])
-    toward = base[:3, 3] - bottle[:3, 3]
-    toward[2] = 0.0
-    toward /= np.linalg.norm(toward)
-    in_front = bottle[:3, 3] + 0.16 * toward + np.array([0.0, 0.0, height])
-    grasp = symmetric_grasp(bottle, grasp_rel, in_front)
-    pre = make_pose(grasp[:3, :3], in_front)
-    lift = _lifted(grasp, 0.15)
-    in_bottle = invert(bottle) @ grasp  # the hand in the bottle's frame while it is held
-    tool = kb.relative_pose("bottle", CARE.toolframe)
-    bowl_tool = kb.relative_pose("bowl", CARE.toolframe)
-    pouring = kb.relative_pose("bowl", CARE.pouringFrame)
-    assert tool is not None and bowl_tool is not None and pouring is not None
-    P = (bowl @ pouring)[:3, 3]
-    lifted_bottle = _lifted(bottle, 0.15)
-    axis = pour_axis(lifted_bottle, bowl, (bowl @ bowl_tool)[:3, 3])
-    upright_at_p = make_pose(np.eye(3), P - tool[:3, 3])
-    tilts = [rotate_about_line(upright_at_p, P, axis, angle) @ in_bottle
-             for angle in (math.pi / 4, math.pi / 2)]
-    over = make_pose(lift[:3, :3], 0.5 * (lift[:3, 3] + _lifted(upright_at_p @ in_bottle, 0.1)[:3, 3]))
-    place = pick_place_spot(kb, bottle, bowl) @ in_bottle
-    key = [grasp, lift, *tilts, place]
-    path = [pre, grasp, lift, over, *tilts, over, lift, grasp, lift, _lifted(place, 0.08), place]
-    return key, path
-
-
 def _pouring(world: _World, rng: np.random.Generator, variant: str) -> Any:
     spec = POURING
     mid = np.array([_uniform(rng, spec["midpoint_x"]), _uniform(rng, spec["midpoint_y"])])
@@ -353,27 +252,6 @@ def _pouring(world: _World, rng: np.random.Generator, variant: str) -> Any:
 
 
 # ---------------------------------------------------------------------------- wiping
-def wiping_frames(kb: KnowledgeBase, wiper: Array, window: Array, aligned: bool) -> list[Array]:
-    """The hand's path for the wipe task (pick, two strokes, put back): with ``aligned`` the
-    wiper is turned so that its edge lies flat on the glass (what a direct-mode operator must
-    do), otherwise it keeps the heading it was picked with (shared mode, rotations off)."""
-    grasp_rel = kb.grasps("wiper")[0].frame
-    tool = kb.relative_pose("wiper", CARE.toolframe)
-    assert tool is not None
-    left, right, toward_robot = wipe_stroke(kb, window)
-    R = window[:3, :3] if aligned else wiper[:3, :3]
-
-    def hand_with_edge_at(point: Array) -> Array:
-        held = make_pose(R, point - R @ tool[:3, 3])
-        return held @ grasp_rel
-
-    grasp = wiper @ grasp_rel
-    return [_lifted(grasp, 0.10), grasp, _lifted(grasp, 0.15),
-            hand_with_edge_at(left + 0.15 * toward_robot), hand_with_edge_at(left),
-            hand_with_edge_at(right), hand_with_edge_at(left),
-            hand_with_edge_at(left + 0.20 * toward_robot), _lifted(grasp, 0.10), grasp]
-
-
 def _wiping(world: _World, rng: np.random.Generator, variant: str) -> Any:
     spec = WIPING
     sign = 1.0 if variant == "window-ccw" else -1.0
@@ -401,36 +279,6 @@ def _wiping(world: _World, rng: np.random.Generator, variant: str) -> Any:
 
 
 # ---------------------------------------------------------------------------- drawer
-DRAWER_IN_STAND = make_pose(rot_z(math.pi), [0.0, 0.225, 0.52])
-"""The closed drawer's frame in its night stand's frame (the shipped ``drawer`` scene): the
-centre of the front face, x out of the front (the stand's −x face)."""
-
-
-def drawer_frames(kb: KnowledgeBase, drawer: Array) -> tuple[list[Array], list[Array]]:
-    """Key frames and the hand's path for the drawer task, the drawer closed at ``drawer``."""
-    closed = kb.relative_pose("drawer", CARE.handleClosed)
-    opened = kb.relative_pose("drawer", CARE.handleOpen)
-    assert closed is not None and opened is not None
-    G = kb.grasps("drawer")[0].frame
-    out = opened[:3, 3] - closed[:3, 3]
-    travel = float(np.linalg.norm(out))
-    out /= travel
-
-    def slid(s: float, extra: float = 0.0) -> Array:
-        T = np.eye(4)
-        T[:3, 3] = (s * travel + extra) * out
-        return drawer @ T @ G
-
-    key = [slid(0.0), slid(0.5), slid(1.0)]
-    path = [slid(0.0, 0.09), *key]
-    return key, path
-
-
-def stand_pose_for(drawer: Array) -> Array:
-    """The night stand's pose that puts its (closed) drawer at ``drawer``."""
-    return drawer @ invert(DRAWER_IN_STAND)
-
-
 def _drawer(world: _World, rng: np.random.Generator, variant: str) -> Any:
     spec = DRAWER
     ranges = spec[variant]

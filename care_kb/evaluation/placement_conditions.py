@@ -1,0 +1,73 @@
+"""The named placement conditions of the study's task families and their ranges (thesis 5.3).
+
+**Variants.** Each family has a few named conditions; trial seed ``s`` gets condition
+``VARIANTS[s % n]`` (consecutive seeds cycle through them, so a study is balanced), and the
+continuous parameters are drawn within that condition's ranges from a generator seeded by
+``(s, family, condition)``. The ranges are in :data:`POURING`, :data:`WIPING` and :data:`DRAWER` and in
+``docs/evaluation.md``; they are modest on purpose — the arm's base is at (0, 0, 0.60), the
+scenes' objects sit 0.72–0.90 m from it, and a side grasp at the far edge of that band is
+close to the iiwa's reach.
+
+**"Facing away".** A night stand whose front faces away from the arm cannot be opened by it
+(the handle is behind the carcass), so the thesis's "facing away from the user" is read
+relative to the user's *seat* (``care_kb.sim.camera.user_seat``: beside the pedestal, on its
+−y side): the night stand on the user's side of the arm (bearing −30…−15°), its front turned
+towards +y by 50–60° from facing the arm, far enough that its face is hidden from the seat
+(its outward normal points away from the eye) while the arm, standing nearer, still reaches
+the handle. That condition is checked for every ``away`` placement; "sideways" turns the
+front 25–45° to either side.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+POURING: dict[str, Any] = {
+    "scene": "pouring",
+    "variants": ("near-bottle-front", "near-bowl-front", "far-bottle-front", "far-bowl-front"),
+    "midpoint_x": (0.72, 0.84),   # the point halfway between the bottle and the bowl (world, m)
+    "midpoint_y": (-0.15, 0.10),
+    "near": (0.16, 0.21),         # centre-to-centre distance, bottle to bowl (m): rims 4.5-9.5 cm apart
+    "far": (0.26, 0.31),          # rims 14.5-19.5 cm apart
+    # The pair's direction, from the one in front to the one behind, about the user's line of
+    # sight to it (deg, + = counter-clockwise). Skewed towards +y: the desk is 0.70 m deep and
+    # the bottle's side grasp needs it >= 0.66 m from the base, so a pair straight along the
+    # line of sight (about 27 deg from +x) does not fit when far apart.
+    "jitter_deg": (-20.0, 40.0),
+}
+"""Pouring scene (tasks ``pour`` and ``pick-place``): the bottle and the bowl on the desk.
+"Bottle in front" puts the bottle between the user's eye and the bowl, along the line of
+sight to the pair give or take ``jitter_deg``; "bowl in front" the reverse."""
+
+WIPING: dict[str, Any] = {
+    "scene": "wiping",
+    "variants": ("window-ccw", "window-cw"),
+    "window_x": (0.74, 0.82),     # the window's frame: the bottom centre of its pane (m)
+    "window_y": (-0.02, 0.06),    # the pane is 0.60 m wide: it stays on the 0.80 m table
+    "window_yaw_deg": (6.0, 25.0),  # about z, counter-clockwise (ccw) or clockwise (cw) seen from above
+    "wiper_x": (0.56, 0.66),
+    "wiper_y": (-0.30, -0.20),
+    "wiper_yaw_deg": (-30.0, 30.0),
+    "max_relative_yaw_deg": 35.0,  # |wiper yaw - window yaw|: the edge meets the glass at most this skew
+}
+"""Wiping scene: the window and the wiper on the table, each turned about the vertical."""
+
+DRAWER: dict[str, Any] = {
+    "scene": "drawer",
+    "variants": ("facing", "sideways-right", "sideways-left", "away"),
+    # Per condition: the distance from the arm's base axis to the drawer front's centre (m,
+    # in xy), that centre's azimuth about the base (deg, 0 = +x) and the turn of the front's
+    # outward normal from pointing at the base (deg, + = towards -y, the user's side).
+    "facing": {"distance": (0.76, 0.86), "bearing_deg": (-15.0, 10.0), "turn_deg": (-8.0, 8.0)},
+    "sideways-right": {"distance": (0.76, 0.84), "bearing_deg": (-15.0, 10.0), "turn_deg": (25.0, 45.0)},
+    "sideways-left": {"distance": (0.76, 0.84), "bearing_deg": (-15.0, 10.0), "turn_deg": (-45.0, -25.0)},
+    # On the user's side of the desk area, turned away from them towards the arm.
+    "away": {"distance": (0.70, 0.76), "bearing_deg": (-30.0, -15.0), "turn_deg": (-60.0, -50.0)},
+}
+"""Drawer scene: the night stand with its drawer, placed by the drawer front's centre and the
+direction its front faces."""
+
+FAMILIES: dict[str, dict[str, Any]] = {"pouring": POURING, "wiping": WIPING, "drawer": DRAWER}
+TASK_FAMILY: dict[str, str] = {"pour": "pouring", "pick-place": "pouring", "wipe": "wiping",
+                               "drawer": "drawer"}
+

@@ -8,6 +8,12 @@ continuous parameters are drawn within that condition's ranges from a generator 
 scenes' objects sit 0.72–0.90 m from it, and a side grasp at the far edge of that band is
 close to the iiwa's reach.
 
+**Sets.** The conditions come in sets (``--placements``): ``standard`` (the default, so
+earlier figures reproduce), ``wide`` (issue 18: the same ideas over the whole reachable
+workspace; their names start with ``wide-``) and ``all`` (both). Trial seed ``s`` gets
+``conditions(family, set)[s % n]``; a condition's draws do not depend on the set it was
+chosen from.
+
 **"Facing away".** A night stand whose front faces away from the arm cannot be opened by it
 (the handle is behind the carcass), so the thesis's "facing away from the user" is read
 relative to the user's *seat* (``care_kb.sim.camera.user_seat``: beside the pedestal, on its
@@ -67,7 +73,73 @@ DRAWER: dict[str, Any] = {
 """Drawer scene: the night stand with its drawer, placed by the drawer front's centre and the
 direction its front faces."""
 
+# ------------------------------------------------------------------------ wide set
+WIDE_POURING: dict[str, Any] = {
+    "scene": "pouring",
+    "variants": ("wide-near-bottle-front", "wide-near-bowl-front", "wide-far-bottle-front",
+                 "wide-far-bowl-front"),
+    "midpoint_x": (0.34, 0.96),   # the whole desk (x 0.30-1.00, y -0.60-0.60) less a bottle's radius
+    "midpoint_y": (-0.56, 0.56),
+    "near": (0.16, 0.21),
+    "far": (0.26, 0.40),          # rims 14.5-28.5 cm apart
+    "jitter_deg": (-60.0, 60.0),  # < 90: the one "in front" stays the nearer to the eye
+}
+"""Wide pouring: the pair anywhere on the desk the arm reaches (the reach checks decide), near
+or far apart, either in front, its direction up to 60° off the line of sight."""
+
+WIDE_WIPING: dict[str, Any] = {
+    "scene": "wiping",
+    "variants": ("wide-window-ccw-0-45", "wide-window-ccw-45-90", "wide-window-cw-0-45",
+                 "wide-window-cw-45-90"),
+    "window_x": (0.35, 1.15),     # the table (x 0.35-1.15, y -0.40-0.40), cut to where each
+    "window_y": (-0.40, 0.40),    # object's footprint, turned as drawn, fits 4 cm from its edges
+    "wiper_x": (0.35, 1.15),
+    "wiper_y": (-0.40, 0.40),
+    "where_it_fits": True,
+    "wiper_yaw_deg": (-90.0, 90.0),
+    "max_relative_yaw_deg": 180.0,  # no limit: shared mode turns the edge flat on the glass
+    "wide-window-ccw-0-45": {"window_yaw_deg": (0.0, 45.0)},
+    "wide-window-ccw-45-90": {"window_yaw_deg": (45.0, 90.0)},
+    "wide-window-cw-0-45": {"window_yaw_deg": (0.0, 45.0)},
+    "wide-window-cw-45-90": {"window_yaw_deg": (45.0, 90.0)},
+}
+"""Wide wiping: the window turned up to 90° either way (in two bands, so that each is reported
+on its own), the wiper anywhere on the table turned up to 90° either way."""
+
+WIDE_DRAWER: dict[str, Any] = {
+    "scene": "drawer",
+    "variants": ("wide-facing", "wide-sideways-right", "wide-sideways-left", "wide-away"),
+    "wide-facing": {"distance": (0.68, 0.92), "bearing_deg": (-40.0, 40.0), "turn_deg": (-20.0, 20.0)},
+    "wide-sideways-right": {"distance": (0.68, 0.92), "bearing_deg": (-40.0, 40.0),
+                            "turn_deg": (20.0, 60.0)},
+    "wide-sideways-left": {"distance": (0.68, 0.92), "bearing_deg": (-40.0, 40.0),
+                           "turn_deg": (-60.0, -20.0)},
+    "wide-away": {"distance": (0.64, 0.82), "bearing_deg": (-40.0, -10.0), "turn_deg": (-60.0, -40.0)},
+}
+"""Wide drawer: the night stand at bearings up to ±40°, its front turned up to ±60° from facing
+the arm; ``wide-away`` hidden from the user's seat, as ``away``."""
+
 FAMILIES: dict[str, dict[str, Any]] = {"pouring": POURING, "wiping": WIPING, "drawer": DRAWER}
+"""The standard set: the conditions the study has used since issue 7 (the default)."""
+WIDE: dict[str, dict[str, Any]] = {"pouring": WIDE_POURING, "wiping": WIDE_WIPING, "drawer": WIDE_DRAWER}
+"""The wide set (issue 18): each standard condition's idea over the whole reachable workspace."""
 TASK_FAMILY: dict[str, str] = {"pour": "pouring", "pick-place": "pouring", "wipe": "wiping",
                                "drawer": "drawer"}
+PLACEMENT_SETS: tuple[str, ...] = ("standard", "wide", "all")
+"""``--placements``: ``all`` is the standard conditions, then the wide ones."""
+DEFAULT_SET = "standard"
+
+
+def conditions(family: str, placement_set: str = DEFAULT_SET) -> tuple[str, ...]:
+    """The conditions of ``family`` in ``placement_set``, in the order trial seeds cycle them."""
+    standard, wide = tuple(FAMILIES[family]["variants"]), tuple(WIDE[family]["variants"])
+    return {"standard": standard, "wide": wide, "all": standard + wide}[placement_set]
+
+
+def ranges(family: str, condition: str) -> dict[str, Any]:
+    """What ``condition`` draws from: its set's ranges for the family, overridden by the
+    condition's own entry (the drawer's and the wide window's per-condition ranges)."""
+    spec = WIDE[family] if condition in WIDE[family]["variants"] else FAMILIES[family]
+    shared = {k: v for k, v in spec.items() if k not in spec["variants"]}
+    return {**shared, **spec.get(condition, {})}
 

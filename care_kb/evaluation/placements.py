@@ -52,7 +52,7 @@ from care_kb.kb.placement import Footprint, class_footprint, collisions, pose_at
 from care_kb.robot import pedestal_box
 from care_kb.sim.camera import user_seat
 
-from .placement_conditions import DRAWER, FAMILIES, POURING, TASK_FAMILY, WIPING
+from .placement_conditions import DEFAULT_SET, FAMILIES, PLACEMENT_SETS, TASK_FAMILY, conditions, ranges
 from .placement_frames import (
     DRAWER_IN_STAND,
     drawer_frames,
@@ -66,7 +66,7 @@ from .reach import ReachChecker
 Array = np.ndarray
 Range = tuple[float, float]
 
-MAX_ATTEMPTS = 200
+MAX_ATTEMPTS = 1000
 """Draws before giving up on a seed (never reached with the shipped ranges and scenes)."""
 CLEARANCE = 0.03
 """Gap (m) kept between the footprints of objects on the same support."""
@@ -110,24 +110,36 @@ def family_of(task: str) -> str:
                         f"{', '.join(TASK_FAMILY)}") from None
 
 
-def variants(task: str) -> tuple[str, ...]:
-    """The named conditions of ``task``'s placements, in the order seeds cycle through them."""
-    return tuple(FAMILIES[family_of(task)]["variants"])
+def variants(task: str, placement_set: str = DEFAULT_SET) -> tuple[str, ...]:
+    """The named conditions of ``task``'s placements in ``placement_set`` (standard, wide, all),
+    in the order seeds cycle through them."""
+    return conditions(family_of(task), placement_set_named(placement_set))
 
 
-def placement_for(task: str, trial_seed: int, variant: str | None = None) -> Placement:
+def placement_set_named(name: str) -> str:
+    """``name`` if it is a placement set, else one clear error."""
+    if name not in PLACEMENT_SETS:
+        raise UserError(f"--placements: unknown placement set {name!r}; expected one of: "
+                        f"{', '.join(PLACEMENT_SETS)}")
+    return name
+
+
+def placement_for(task: str, trial_seed: int, variant: str | None = None,
+                  placement_set: str = DEFAULT_SET) -> Placement:
     """The placement of trial ``trial_seed`` of ``task`` (deterministic; see the module doc).
 
-    ``variant`` picks the condition; by default it is ``variants(task)[trial_seed % n]``.
+    ``variant`` picks the condition (of any set); by default it is
+    ``variants(task, placement_set)[trial_seed % n]``.
     """
     family = family_of(task)
     if isinstance(trial_seed, bool) or not isinstance(trial_seed, (int, np.integer)) or trial_seed < 0:
         raise UserError(f"trial seed must be an integer >= 0, got {trial_seed!r}")
-    names = variants(task)
+    names = variants(task, placement_set)
     if variant is None:
         variant = names[int(trial_seed) % len(names)]
-    elif variant not in names:
-        raise UserError(f"unknown {family} variant {variant!r}; expected one of: {', '.join(names)}")
+    elif variant not in conditions(family, "all"):
+        raise UserError(f"unknown {family} variant {variant!r}; expected one of: "
+                        f"{', '.join(conditions(family, 'all'))}")
     return _cached_placement(family, int(trial_seed), variant)
 
 
@@ -142,8 +154,8 @@ def _cached_placement(family: str, seed: int, variant: str) -> Placement:
         if candidate is not None:
             poses, params = candidate
             return Placement(family, world.scene, seed, variant, poses, params, attempt)
-    raise UserError(f"no reachable {family} placement ({variant}) for seed {seed} in "
-                    f"{MAX_ATTEMPTS} draws: the ranges in care_kb.evaluation.placements are too wide")
+    raise UserError(f"no reachable {family} placement ({variant}) for seed {seed} in {MAX_ATTEMPTS} "
+                    f"draws: the ranges in care_kb.evaluation.placement_conditions are too wide")
 
 
 def apply(kb: KnowledgeBase, placement: Placement) -> None:
@@ -188,6 +200,19 @@ class _World:
                 return False
         return True
 
+    def fits(self, name: str, yaw: float, support: str, bounds: tuple[Range, Range]) -> tuple[Range, Range]:
+        """``bounds`` (x and y ranges of ``name``'s frame) cut to where its footprint, turned by
+        ``yaw``, lies inside ``support``'s region of interest :data:`EDGE_MARGIN` from its edges
+        (an axis-aligned region): a wide condition draws only where the object fits."""
+        plane = roi_plane(self.kb, support)
+        assert abs(plane.u[1]) < 1e-9 and abs(plane.v[0]) < 1e-9, "an axis-aligned region"
+        corners = np.array([plane.p1[:2], (plane.p1 + plane.u + plane.v)[:2]])
+        low, high = corners.min(axis=0) + EDGE_MARGIN, corners.max(axis=0) - EDGE_MARGIN
+        offsets = self.footprint(name, pose_at(0.0, 0.0, 0.0, yaw)).corners()
+        lo, hi = low - offsets.min(axis=0), high - offsets.max(axis=0)
+        return ((max(bounds[0][0], float(lo[0])), min(bounds[0][1], float(hi[0]))),
+                (max(bounds[1][0], float(lo[1])), min(bounds[1][1], float(hi[1]))))
+
     def clear(self, fps: Sequence[Footprint], moved: Sequence[str], support: str) -> bool:
         """No two of ``fps`` overlap (with :data:`CLEARANCE`), nor any with an unmoved object."""
         for i, a in enumerate(fps):
@@ -222,7 +247,8 @@ Sampler = Callable[[_World, np.random.Generator, str], Any]
 
 # -------------------------------------------------------------------------- pouring
 def _pouring(world: _World, rng: np.random.Generator, variant: str) -> Any:
-    spec = POURING
+    spec = ranges("pouring", variant)
+    variant = variant.removeprefix("wide-")
     mid = np.array([_uniform(rng, spec["midpoint_x"]), _uniform(rng, spec["midpoint_y"])])
     spacing = _uniform(rng, spec["near" if variant.startswith("near") else "far"])
     jitter = math.radians(_uniform(rng, spec["jitter_deg"]))
@@ -253,17 +279,23 @@ def _pouring(world: _World, rng: np.random.Generator, variant: str) -> Any:
 
 # ---------------------------------------------------------------------------- wiping
 def _wiping(world: _World, rng: np.random.Generator, variant: str) -> Any:
-    spec = WIPING
-    sign = 1.0 if variant == "window-ccw" else -1.0
+    spec = ranges("wiping", variant)
+    sign = 1.0 if "window-ccw" in variant else -1.0
     window_yaw = sign * _uniform(rng, spec["window_yaw_deg"])
     wiper_yaw = _uniform(rng, spec["wiper_yaw_deg"])
     if abs(wiper_yaw - window_yaw) > spec["max_relative_yaw_deg"]:
         return None
     kb = world.kb
+    bounds = {name: (spec[f"{name}_x"], spec[f"{name}_y"]) for name in ("window", "wiper")}
+    if spec.get("where_it_fits"):
+        bounds = {name: world.fits(name, math.radians(yaw), "table", bounds[name])
+                  for name, yaw in (("window", window_yaw), ("wiper", wiper_yaw))}
+        if any(r[0] > r[1] for b in bounds.values() for r in b):
+            return None
     poses = {
-        "window": _rounded((_uniform(rng, spec["window_x"]), _uniform(rng, spec["window_y"]),
+        "window": _rounded((_uniform(rng, bounds["window"][0]), _uniform(rng, bounds["window"][1]),
                             float(kb.pose("window")[2, 3]), math.radians(window_yaw))),
-        "wiper": _rounded((_uniform(rng, spec["wiper_x"]), _uniform(rng, spec["wiper_y"]),
+        "wiper": _rounded((_uniform(rng, bounds["wiper"][0]), _uniform(rng, bounds["wiper"][1]),
                            float(kb.pose("wiper")[2, 3]), math.radians(wiper_yaw))),
     }
     window, wiper = pose_at(*poses["window"]), pose_at(*poses["wiper"])
@@ -280,11 +312,10 @@ def _wiping(world: _World, rng: np.random.Generator, variant: str) -> Any:
 
 # ---------------------------------------------------------------------------- drawer
 def _drawer(world: _World, rng: np.random.Generator, variant: str) -> Any:
-    spec = DRAWER
-    ranges = spec[variant]
-    distance = _uniform(rng, ranges["distance"])
-    bearing = math.radians(_uniform(rng, ranges["bearing_deg"]))
-    turn = _uniform(rng, ranges["turn_deg"])
+    spec = ranges("drawer", variant)
+    distance = _uniform(rng, spec["distance"])
+    bearing = math.radians(_uniform(rng, spec["bearing_deg"]))
+    turn = _uniform(rng, spec["turn_deg"])
     base = world.base[:3, 3]
     front = base[:2] + distance * np.array([math.cos(bearing), math.sin(bearing)])
     normal_yaw = bearing + math.pi + math.radians(turn)  # the front's outward normal (drawer +x)
@@ -303,7 +334,7 @@ def _drawer(world: _World, rng: np.random.Generator, variant: str) -> Any:
         return None
     normal = drawer[:3, 0]
     sees_front = float(normal[:2] @ (world.eye[:2] - drawer[:2, 3])) > 0.0
-    if variant == "away" and sees_front:
+    if variant.endswith("away") and sees_front:
         return None
     key, path = drawer_frames(world.kb, drawer)
     if not world.reachable(key, [path]):

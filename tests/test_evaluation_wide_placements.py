@@ -1,0 +1,162 @@
+"""The wide placement set (issue 18 item 3): every wide condition's draws stay within its
+documented ranges, are reachable, and are a pure function of the seed; sets are selectable
+and a bad one is refused. The ranges are checked from the poses, not from what the sampler
+says it drew."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from care_kb.errors import UserError
+from care_kb.evaluation import placements
+from care_kb.evaluation.placement_conditions import WIDE_DRAWER, WIDE_POURING, WIDE_WIPING
+from care_kb.evaluation.placements import placement_for, variants
+from care_kb.geometry import symmetric_grasp
+from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb.placement import footprint
+from care_kb.robot import Kinematics, load_robot
+from care_kb.sim.camera import user_seat
+
+SEEDS = st.integers(min_value=0, max_value=99_999)  # trial seeds of the development set
+SETTINGS = settings(max_examples=8, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow])
+EYE = np.array([-0.35, -0.60])  # the user's eye (care_kb.sim.camera.user_seat), in xy
+# The documented ranges (docs/evaluation.md, "Wide placements"), written out here so that a
+# change to the code's ranges fails until the documentation is changed with it.
+POUR_SPACING = {"near": (0.16, 0.21), "far": (0.26, 0.40)}
+POUR_MIDPOINT = ((0.34, 0.96), (-0.56, 0.56))
+POUR_OFF_SIGHT = (-60.0, 60.0)
+DRAWER_RANGES = {  # distance (m), bearing (deg), turn (deg, + = towards -y)
+    "wide-facing": ((0.68, 0.92), (-40.0, 40.0), (-20.0, 20.0)),
+    "wide-sideways-right": ((0.68, 0.92), (-40.0, 40.0), (20.0, 60.0)),
+    "wide-sideways-left": ((0.68, 0.92), (-40.0, 40.0), (-60.0, -20.0)),
+    "wide-away": ((0.64, 0.82), (-40.0, -10.0), (-60.0, -40.0)),
+}
+
+
+def _kinematics(scene: str) -> Kinematics:
+    kb = KnowledgeBase.from_scene(scene)
+    return Kinematics(load_robot(base_pose=kb.pose("robot_arm")), seed=0)
+
+
+KIN = {scene: _kinematics(scene) for scene in ("pouring", "wiping", "drawer")}
+KBS = {scene: KnowledgeBase.from_scene(scene) for scene in ("pouring", "wiping", "drawer")}
+
+
+def _inside_region(scene: str, name: str, pose: np.ndarray, x: tuple[float, float],
+                   y: tuple[float, float]) -> bool:
+    kb = KBS[scene]
+    kb.set_poses([(name, pose)])
+    fp = footprint(kb, name)
+    assert fp is not None
+    corners = fp.corners()
+    return bool(corners[:, 0].min() >= x[0] and corners[:, 0].max() <= x[1]
+                and corners[:, 1].min() >= y[0] and corners[:, 1].max() <= y[1])
+
+
+def _yaw_deg(pose: np.ndarray) -> float:
+    return math.degrees(math.atan2(pose[1, 0], pose[0, 0]))
+
+
+@pytest.mark.parametrize("condition", WIDE_POURING["variants"])
+@SETTINGS
+@given(seed=SEEDS)
+def test_wide_pouring_within_its_ranges_and_reachable(condition: str, seed: int) -> None:
+    p = placement_for("pour", seed, variant=condition)
+    bottle, bowl = p.pose("bottle"), p.pose("bowl")
+    spacing = float(np.linalg.norm(bottle[:2, 3] - bowl[:2, 3]))
+    lo, hi = POUR_SPACING["near" if "-near-" in condition else "far"]
+    assert lo - 1e-3 <= spacing <= hi + 1e-3
+    mid = 0.5 * (bottle[:2, 3] + bowl[:2, 3])
+    for k in (0, 1):
+        assert POUR_MIDPOINT[k][0] - 1e-3 <= mid[k] <= POUR_MIDPOINT[k][1] + 1e-3
+    bottle_nearer = np.linalg.norm(bottle[:2, 3] - EYE) < np.linalg.norm(bowl[:2, 3] - EYE)
+    assert bottle_nearer == condition.endswith("bottle-front")
+    front, back = (bottle, bowl) if bottle_nearer else (bowl, bottle)
+    along = back[:2, 3] - front[:2, 3]
+    sight = mid - EYE
+    off = math.degrees(math.atan2(sight[0] * along[1] - sight[1] * along[0], float(sight @ along)))
+    assert POUR_OFF_SIGHT[0] - 0.1 <= off <= POUR_OFF_SIGHT[1] + 0.1
+    for name, pose in (("bottle", bottle), ("bowl", bowl)):  # on the desk, x 0.30-1.00, y -0.60-0.60
+        assert _inside_region("pouring", name, pose, (0.30, 1.00), (-0.60, 0.60)), name
+    base = KBS["pouring"].pose("robot_arm")[:3, 3]
+    grasp = symmetric_grasp(bottle, KBS["pouring"].grasps("bottle")[0].frame, base)
+    assert KIN["pouring"].is_reachable(grasp)
+
+
+@pytest.mark.parametrize("condition", WIDE_WIPING["variants"])
+@SETTINGS
+@given(seed=SEEDS)
+def test_wide_wiping_within_its_ranges_and_reachable(condition: str, seed: int) -> None:
+    p = placement_for("wipe", seed, variant=condition)
+    window, wiper = p.pose("window"), p.pose("wiper")
+    band = (0.0, 45.0) if condition.endswith("-0-45") else (45.0, 90.0)
+    turn = _yaw_deg(window) * (1.0 if "-ccw-" in condition else -1.0)
+    assert band[0] - 0.01 <= turn <= band[1] + 0.01
+    assert -90.01 <= _yaw_deg(wiper) <= 90.01
+    for name, pose in (("window", window), ("wiper", wiper)):  # on the table, x 0.35-1.15, y -0.40-0.40
+        assert _inside_region("wiping", name, pose, (0.35, 1.15), (-0.40, 0.40)), name
+    assert KIN["wiping"].is_reachable(wiper @ KBS["wiping"].grasps("wiper")[0].frame)
+
+
+@pytest.mark.parametrize("condition", WIDE_DRAWER["variants"])
+@SETTINGS
+@given(seed=SEEDS)
+def test_wide_drawer_within_its_ranges_and_reachable(condition: str, seed: int) -> None:
+    p = placement_for("drawer", seed, variant=condition)
+    drawer = p.pose("drawer")
+    front = drawer[:2, 3]  # the arm's base axis is at the origin
+    distance, bearing = float(np.linalg.norm(front)), math.degrees(math.atan2(front[1], front[0]))
+    to_base, normal = -front / distance, drawer[:2, 0]
+    turn = math.degrees(math.atan2(to_base[0] * normal[1] - to_base[1] * normal[0], float(to_base @ normal)))
+    for value, (lo, hi), tol in zip((distance, bearing, turn), DRAWER_RANGES[condition], (1e-3, 0.05, 0.05),
+                                    strict=True):
+        assert lo - tol <= value <= hi + tol
+    eye = np.asarray(user_seat(KBS["drawer"].pose("robot_arm")).eye)[:2]
+    if condition == "wide-away":
+        assert float(normal @ (eye - front)) < 0.0  # its face hidden from the seat
+    kb = KBS["drawer"]
+    opened = kb.relative_pose("drawer", CARE.handleOpen)
+    closed = kb.relative_pose("drawer", CARE.handleClosed)
+    assert opened is not None and closed is not None
+    shift = np.eye(4)
+    shift[:3, 3] = opened[:3, 3] - closed[:3, 3]
+    grasp = kb.grasps("drawer")[0].frame
+    assert KIN["drawer"].is_reachable(drawer @ grasp) and KIN["drawer"].is_reachable(drawer @ shift @ grasp)
+
+
+@pytest.mark.parametrize("task", ["pour", "wipe", "drawer"])
+def test_deterministic_per_seed_whatever_the_set(task: str) -> None:
+    wide = variants(task, "wide")
+    first = [placement_for(task, s, placement_set="wide").to_dict() for s in (3, 10_007)]
+    placements._cached_placement.cache_clear()  # drawn again, not read from the cache
+    again = [placement_for(task, s, placement_set="wide").to_dict() for s in (3, 10_007)]
+    assert first == again
+    n_standard = len(variants(task))
+    # "all" is the standard conditions, then the wide ones; a condition draws the same in any set
+    seed = n_standard + 1
+    via_all = placement_for(task, seed, placement_set="all")
+    assert via_all.variant == variants(task, "all")[seed % len(variants(task, "all"))]
+    if via_all.variant in wide:
+        assert via_all.poses == placement_for(task, seed, variant=via_all.variant).poses
+
+
+def test_standard_is_the_default_and_unchanged() -> None:
+    assert variants("pour") == ("near-bottle-front", "near-bowl-front", "far-bottle-front", "far-bowl-front")
+    assert variants("wipe", "standard") == ("window-ccw", "window-cw")
+    assert variants("drawer", "all")[:4] == variants("drawer")
+    assert all(v.startswith("wide-") for v in variants("drawer", "wide"))
+    assert placement_for("pour", 5).poses == placement_for("pour", 5, placement_set="standard").poses
+
+
+def test_a_bad_placement_set_is_refused() -> None:
+    with pytest.raises(UserError, match="--placements: unknown placement set 'huge'; expected one of: "
+                                        "standard, wide, all"):
+        placement_for("pour", 0, placement_set="huge")
+    with pytest.raises(UserError, match="wide-nowhere"):
+        placement_for("drawer", 0, variant="wide-nowhere")

@@ -50,10 +50,14 @@ def test_quick_study_writes_the_report(quick: tuple[Path, dict, str]) -> None:
         for metric in ("seconds", "path_length", "effort", "corrections", "ik_failures", "safety_holds"):
             assert set(row[metric]) >= {"n", "mean", "median", "std", "iqr"}
     assert len(results["trials"]) == 4
+    assert summary["seed_set"] == results["study"]["seed_set"] == "development"  # study seed 4
+    assert summary["placements"] == results["study"]["placements"] == "standard"
     for trial in results["trials"]:
         assert trial["seed"] == trial_seed(4, 0)
         assert trial["placement"]["seed"] == trial["seed"] and trial["placement"]["poses"]
+        assert trial["placements"] == "standard"
     report = (out / "report.md").read_text()
+    assert "**Seed set: development**" in report
     assert "Table 1" in report and "| Drawer opening |" in report and "![times.png](times.png)" in report
     # the same placement in both modes
     by_task = {}

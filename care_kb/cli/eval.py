@@ -4,6 +4,7 @@
     care-kb eval --tasks pour,drawer --trials 5 --seed 3 --out /tmp/study --json
     care-kb eval --quick                           # 1 trial of 2 short tasks (the test suite's)
     care-kb eval --operator noisy.toml             # another operator model (TOML)
+    care-kb eval --placements wide --seed 1000     # the wide placements, a held-out seed
 
 Every argument is checked before a trial runs; nothing is written until the study is done.
 Progress goes to stderr, one line per trial; with ``--json`` the last line on stdout is the
@@ -44,7 +45,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--trials", default=str(DEFAULT_TRIALS), help=f"trials per task and mode (default {DEFAULT_TRIALS})"
     )
-    parser.add_argument("--seed", default="0", help="study seed, an integer >= 0 (default 0)")
+    parser.add_argument(
+        "--seed",
+        default="0",
+        help="study seed: 0-99 development, >= 1000 held-out (default 0; docs/evaluation.md)",
+    )
+    parser.add_argument(
+        "--placements",
+        default="standard",
+        help="placement set: standard, wide or all (default standard)",
+    )
     parser.add_argument("--operator", metavar="FILE", help="operator model parameters, a TOML file")
     parser.add_argument("--out", default="eval", metavar="DIR", help="report directory (default: eval/)")
     parser.add_argument(
@@ -85,6 +95,8 @@ def _out_dir(text: str) -> Path:
 def config_from_args(args: argparse.Namespace) -> Any:
     """The StudyConfig the arguments ask for; UserError on the first bad one."""
     from care_kb.evaluation.operator import load_operator
+    from care_kb.evaluation.placements import placement_set_named
+    from care_kb.evaluation.protocol import seed_set
     from care_kb.evaluation.study import (
         EXTRA_STUDIES,
         MAX_TRIALS,
@@ -100,16 +112,20 @@ def config_from_args(args: argparse.Namespace) -> Any:
     modes = parse_list(args.modes, MODES, "modes")
     trials = _int(args.trials, "trials", 1, MAX_TRIALS)
     seed = _int(args.seed, "seed", 0, 10**9)
+    seed_set(seed)
+    placements = placement_set_named(args.placements)
     workers = default_workers() if args.workers is None else _int(args.workers, "workers", 1, 64)
     operator = load_operator(args.operator)
     config = StudyConfig(
-        tasks=tasks, modes=modes, trials=trials, seed=seed, operator=operator, workers=workers
+        tasks=tasks, modes=modes, trials=trials, seed=seed, operator=operator, workers=workers,
+        placements=placements,
     )
     return quick_config(config, tasks_given=args.tasks is not None) if args.quick else config
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from care_kb.evaluation.metrics import summarize
+    from care_kb.evaluation.protocol import seed_set
     from care_kb.evaluation.report import table1, write_report
     from care_kb.evaluation.study import run_extras, run_study
 
@@ -141,6 +157,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
             {
                 "summary": summary,
                 "seed": config.seed,
+                "seed_set": seed_set(config.seed),
+                "placements": config.placements,
                 "trials": config.trials,
                 "out": str(out),
                 "files": [str(f) for f in files],
@@ -149,5 +167,6 @@ def cmd_eval(args: argparse.Namespace) -> int:
         )
     else:
         print(table1(summary, config.simulated_tasks, config.modes))
-        print(f"\n{len(results)} trials in {wall:.0f} s; report in {out}/report.md")
+        print(f"\n{len(results)} trials ({seed_set(config.seed)} seed {config.seed}, {config.placements} "
+              f"placements) in {wall:.0f} s; report in {out}/report.md")
     return 0

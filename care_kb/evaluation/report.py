@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from .metrics import ALL_TRIALS, LABELS, METRICS, SUCCESS_ONLY
+from .protocol import seed_set
 from .study import ExtraResult, StudyConfig
 from .trial import TrialResult, path_arrays
 
@@ -86,7 +87,7 @@ def table1(summary: Sequence[dict[str, Any]], tasks: Sequence[str], modes: Seque
                 continue
             t = row["seconds"]
             cells += [
-                f"{row['successes']}/{row['trials']} ({100 * row['success_rate']:.0f} %)",
+                success_cell(row["successes"], row["trials"]),
                 f"{_fmt(t['mean'])} ± {_fmt(t['std'])}" if t["n"] else "–",
                 _fmt(t["median"]),
             ]
@@ -124,11 +125,20 @@ def metrics_table(summary: Sequence[dict[str, Any]]) -> str:
 
 
 def variants_table(summary: Sequence[dict[str, Any]]) -> str:
-    lines = ["| task | mode | condition | success |", "|---|---|---|---|"]
+    lines = ["| task | mode | condition | success (95 % interval) |", "|---|---|---|---|"]
     for row in summary:
         for name, v in row["variants"].items():
-            lines.append(f"| {row['task']} | {row['mode']} | {name} | {v['successes']}/{v['trials']} |")
+            lines.append(f"| {row['task']} | {row['mode']} | {name} | "
+                         f"{success_cell(v['successes'], v['trials'])} |")
     return "\n".join(lines)
+
+
+def success_cell(successes: int, n: int) -> str:
+    """``18/20 (90 %; 68–97 %)``: the count, the rate and its Wilson 95 % interval."""
+    if n == 0:
+        return "–"
+    lo, hi = wilson(successes, n)
+    return f"{successes}/{n} ({100 * successes / n:.0f} %; {100 * lo:.0f}–{100 * hi:.0f} %)"
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -181,15 +191,24 @@ def markdown(
         "",
         f"{len(results)} trials: tasks {', '.join(tasks) or '–'}, modes {', '.join(config.modes)}, "
         f"{config.trials} trial(s) each, seed {config.seed} (trial seeds {config.seed}·1000 + index), "
+        f"{config.placements} placements, "
         f"operator {op.source}, time limits "
         + ", ".join(f"{t} {config.time_limits[t]:.0f} s" for t in tasks)
         + f". Wall time {wall_seconds:.0f} s on {config.workers} worker(s), the trials' CPU time "
         f"{sum(r.cpu_seconds for r in results):.0f} s"
         + (" (quick study)." if config.quick else "."),
         "",
+        f"**Seed set: {seed_set(config.seed)}** (study seed {config.seed}; study seeds 0–99 are the "
+        "development set, ≥ 1000 the held-out one: docs/evaluation.md). "
+        f"**Placements: {config.placements}** (the condition of every trial is in results.json and "
+        "below).",
+        "",
         "## Table 1: success and completion time",
         "",
         table1(summary, tasks, config.modes),
+        "",
+        f"Success: trials that succeeded, the rate and its Wilson 95 % interval ({seed_set(config.seed)} "
+        "seeds).",
         "",
         "Completion time is simulated seconds from the start to the moment the task's outcome "
         "held (successful trials only). The thesis column is Table 1 of the thesis: people with "
@@ -221,6 +240,9 @@ def markdown(
         metrics_table(summary),
         "",
         "## Success per placement condition",
+        "",
+        f"Conditions of the {config.placements} set (care_kb/evaluation/placement_conditions.py); "
+        "the interval is Wilson's, 95 %.",
         "",
         variants_table(summary),
         "",

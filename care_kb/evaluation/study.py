@@ -32,6 +32,9 @@ from typing import Any, Protocol
 from care_kb.errors import UserError
 
 from .operator import OperatorModel, default_operator
+from .placement_conditions import DEFAULT_SET
+from .placements import placement_set_named
+from .protocol import seed_set
 from .trial import TrialResult, TrialSpec, run_trial
 
 TASKS: tuple[str, ...] = ("pour", "wipe", "drawer", "pick-place")
@@ -62,6 +65,8 @@ class StudyConfig:
     time_limits: dict[str, float] = field(default_factory=lambda: dict(TIME_LIMITS))
     workers: int = 2
     quick: bool = False
+    placements: str = DEFAULT_SET
+    """The placement set (``placement_conditions``: standard, wide, all)."""
 
     @property
     def simulated_tasks(self) -> tuple[str, ...]:
@@ -77,6 +82,8 @@ class StudyConfig:
             "modes": list(self.modes),
             "trials": self.trials,
             "seed": self.seed,
+            "seed_set": seed_set(self.seed),
+            "placements": self.placements,
             "operator": self.operator.to_dict(),
             "time_limits": dict(self.time_limits),
             "workers": self.workers,
@@ -114,6 +121,8 @@ def trial_specs(config: StudyConfig) -> list[TrialSpec]:
     """Every trial of the study, in report order."""
     if not 1 <= config.trials <= MAX_TRIALS:
         raise UserError(f"--trials: expected 1..{MAX_TRIALS}, got {config.trials}")
+    seed_set(config.seed)  # refuses a seed of neither set
+    placement_set_named(config.placements)
     return [
         TrialSpec(
             task,
@@ -123,6 +132,7 @@ def trial_specs(config: StudyConfig) -> list[TrialSpec]:
             config.time_limits[task],
             config.operator.params,
             record_path=True,
+            placements=config.placements,
         )
         for task in config.simulated_tasks
         for mode in config.modes

@@ -39,6 +39,8 @@ class TrialSpec:
     time_limit: float
     operator: OperatorParams = field(default_factory=OperatorParams)
     record_path: bool = False
+    placements: str = "standard"
+    """The placement set the trial's condition comes from (``placement_conditions``)."""
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -70,6 +72,7 @@ class TrialResult:
     events: dict[str, int]
     wall_seconds: float
     cpu_seconds: float = 0.0
+    placements: str = "standard"
     path: dict[str, list[list[float]]] | None = None
 
     def to_dict(self, with_path: bool = True) -> dict[str, Any]:
@@ -84,7 +87,7 @@ class TrialResult:
 
 
 def _world(the_task: Task, spec: TrialSpec) -> tuple[KnowledgeBase, dict[str, Any], str]:
-    placement = placement_for(spec.task, spec.seed)
+    placement = placement_for(spec.task, spec.seed, placement_set=spec.placements)
     kb = KnowledgeBase.from_scene(the_task.scene)
     apply(kb, placement)
     return kb, placement.to_dict(), placement.variant
@@ -132,6 +135,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         events=dict(sorted(summary.events.items())),
         wall_seconds=round(time.perf_counter() - started, 2),
         cpu_seconds=round(time.process_time() - cpu_started, 2),
+        placements=spec.placements,
         path={"executed": executed, "command": command} if spec.record_path else None,
     )
 

@@ -4,11 +4,8 @@ with its Wilson 95 % interval."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
-from care_kb.cli.main import main
 from care_kb.errors import UserError
 from care_kb.evaluation.metrics import summarize
 from care_kb.evaluation.protocol import seed_set
@@ -37,20 +34,6 @@ def test_trial_specs_carry_the_placement_set_and_refuse_a_bad_one() -> None:
     assert [(s.seed, s.placements) for s in specs] == [(1_000_000, "wide"), (1_000_001, "wide")]
     with pytest.raises(UserError, match="--placements"):
         trial_specs(StudyConfig(tasks=("drawer",), trials=1, placements="huge"))
-
-
-@pytest.mark.parametrize("args, message", [
-    (["--seed", "500"], "--seed 500: study seeds 100-999 are in neither set"),
-    (["--placements", "huge"],
-     "--placements: unknown placement set 'huge'; expected one of: standard, wide, all"),
-])
-def test_the_cli_refuses_with_one_line_and_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str],
-                                                         args: list[str], message: str) -> None:
-    out = tmp_path / "eval"
-    assert main(["eval", "--out", str(out), *args]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and message in err[0]
-    assert not out.exists()
 
 
 def test_wilson_by_hand() -> None:

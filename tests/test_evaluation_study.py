@@ -92,6 +92,8 @@ def test_describe_spread() -> None:
     (["--trials", "0"], "--trials: expected an integer 1..1000"),
     (["--trials", "many"], "--trials"),
     (["--seed", "-3"], "--seed"),
+    (["--seed", "500"], "--seed 500: study seeds 100-999 are in neither set"),  # the seed protocol
+    (["--placements", "huge"], "--placements: unknown placement set 'huge'; expected one of: standard, wide"),
     (["--workers", "0"], "--workers"),
 ])
 def test_bad_input_is_refused_and_nothing_written(tmp_path: Path, capsys: pytest.CaptureFixture[str],

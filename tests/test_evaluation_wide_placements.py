@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from care_kb.errors import UserError
 from care_kb.evaluation import placements
 from care_kb.evaluation.placement_conditions import WIDE_DRAWER, WIDE_POURING, WIDE_WIPING
-from care_kb.evaluation.placements import placement_for, variants
+from care_kb.evaluation.placements import Placement, placement_for, variants
 from care_kb.geometry import symmetric_grasp
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.kb.placement import footprint
@@ -63,11 +63,7 @@ def _yaw_deg(pose: np.ndarray) -> float:
     return math.degrees(math.atan2(pose[1, 0], pose[0, 0]))
 
 
-@pytest.mark.parametrize("condition", WIDE_POURING["variants"])
-@SETTINGS
-@given(seed=SEEDS)
-def test_wide_pouring_within_its_ranges_and_reachable(condition: str, seed: int) -> None:
-    p = placement_for("pour", seed, variant=condition)
+def _pouring(condition: str, p: Placement) -> None:
     bottle, bowl = p.pose("bottle"), p.pose("bowl")
     spacing = float(np.linalg.norm(bottle[:2, 3] - bowl[:2, 3]))
     lo, hi = POUR_SPACING["near" if "-near-" in condition else "far"]
@@ -89,11 +85,7 @@ def test_wide_pouring_within_its_ranges_and_reachable(condition: str, seed: int)
     assert KIN["pouring"].is_reachable(grasp)
 
 
-@pytest.mark.parametrize("condition", WIDE_WIPING["variants"])
-@SETTINGS
-@given(seed=SEEDS)
-def test_wide_wiping_within_its_ranges_and_reachable(condition: str, seed: int) -> None:
-    p = placement_for("wipe", seed, variant=condition)
+def _wiping(condition: str, p: Placement) -> None:
     window, wiper = p.pose("window"), p.pose("wiper")
     band = (0.0, 45.0) if condition.endswith("-0-45") else (45.0, 90.0)
     turn = _yaw_deg(window) * (1.0 if "-ccw-" in condition else -1.0)
@@ -104,11 +96,7 @@ def test_wide_wiping_within_its_ranges_and_reachable(condition: str, seed: int) 
     assert KIN["wiping"].is_reachable(wiper @ KBS["wiping"].grasps("wiper")[0].frame)
 
 
-@pytest.mark.parametrize("condition", WIDE_DRAWER["variants"])
-@SETTINGS
-@given(seed=SEEDS)
-def test_wide_drawer_within_its_ranges_and_reachable(condition: str, seed: int) -> None:
-    p = placement_for("drawer", seed, variant=condition)
+def _drawer(condition: str, p: Placement) -> None:
     drawer = p.pose("drawer")
     front = drawer[:2, 3]  # the arm's base axis is at the origin
     distance, bearing = float(np.linalg.norm(front)), math.degrees(math.atan2(front[1], front[0]))
@@ -128,6 +116,18 @@ def test_wide_drawer_within_its_ranges_and_reachable(condition: str, seed: int) 
     shift[:3, 3] = opened[:3, 3] - closed[:3, 3]
     grasp = kb.grasps("drawer")[0].frame
     assert KIN["drawer"].is_reachable(drawer @ grasp) and KIN["drawer"].is_reachable(drawer @ shift @ grasp)
+
+
+CHECKS = {"pour": _pouring, "wipe": _wiping, "drawer": _drawer}
+WIDE_SPECS = (("pour", WIDE_POURING), ("wipe", WIDE_WIPING), ("drawer", WIDE_DRAWER))
+CONDITIONS = [(task, c) for task, spec in WIDE_SPECS for c in spec["variants"]]
+
+
+@pytest.mark.parametrize("task, condition", CONDITIONS)
+@SETTINGS
+@given(seed=SEEDS)
+def test_wide_conditions_within_their_ranges_and_reachable(task: str, condition: str, seed: int) -> None:
+    CHECKS[task](condition, placement_for(task, seed, variant=condition))
 
 
 @pytest.mark.parametrize("task", ["pour", "wipe", "drawer"])

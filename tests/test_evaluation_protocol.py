@@ -62,6 +62,8 @@ def test_the_report_names_its_sets_and_gives_intervals() -> None:
     assert "| Drawer opening | 2/3 (67 %; 21–94 %) |" in text
     assert "| drawer | shared | wide-facing | 1/2 (50 %; 9–91 %) |" in text
     assert "| drawer | shared | wide-away | 1/1 (100 %; 21–100 %) |" in text
+    assert "| drawer | shared | 1000002 | wide | wide-facing | 12 | 0 | – |" in text  # the one failure
+    assert "| 1000000 |" not in text and "| 1000001 |" not in text
     dev = markdown(StudyConfig(tasks=("drawer",), modes=("shared",), trials=3, seed=3), results,
                    summarize(results), [], 10.0)
     assert "**Seed set: development**" in dev

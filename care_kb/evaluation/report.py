@@ -133,6 +133,19 @@ def variants_table(summary: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def failures_table(results: Sequence[TrialResult]) -> str:
+    """Every failed trial with the seed that reproduces it (``run_trial`` on its spec)."""
+    failed = [r for r in results if not r.success]
+    if not failed:
+        return "No trial failed."
+    lines = ["| task | mode | trial seed | placements | condition | ran (s) | IK failures | completed |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in failed:
+        lines.append(f"| {r.task} | {r.mode} | {r.seed} | {r.placements} | {r.variant} | {r.seconds:.0f} "
+                     f"| {r.ik_failures} | {', '.join(r.completed) or '–'} |")
+    return "\n".join(lines)
+
+
 def success_cell(successes: int, n: int) -> str:
     """``18/20 (90 %; 68–97 %)``: the count, the rate and its Wilson 95 % interval."""
     if n == 0:
@@ -245,6 +258,10 @@ def markdown(
         "the interval is Wilson's, 95 %.",
         "",
         variants_table(summary),
+        "",
+        "## Failed trials",
+        "",
+        failures_table(results),
         "",
     ]
     if figures:

@@ -67,7 +67,8 @@ Array = np.ndarray
 Range = tuple[float, float]
 
 MAX_ATTEMPTS = 1000
-"""Draws before giving up on a seed (never reached with the shipped ranges and scenes)."""
+"""Draws before giving up on a seed (never reached: the standard ranges need up to ~25, the wide
+ones up to ~170 in 40 seeds per condition)."""
 CLEARANCE = 0.03
 """Gap (m) kept between the footprints of objects on the same support."""
 EDGE_MARGIN = 0.04

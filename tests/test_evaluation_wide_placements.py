@@ -59,6 +59,26 @@ def _inside_region(scene: str, name: str, pose: np.ndarray, x: tuple[float, floa
                 and corners[:, 1].min() >= y[0] and corners[:, 1].max() <= y[1])
 
 
+HAND_AT_START = np.array([0.62, 0.0, 1.0])  # care_kb.control.session.START_OFFSET from the base (0, 0, 0.60)
+
+
+def _clear_of_the_hand_at_start(scene: str, name: str, pose: np.ndarray) -> bool:
+    """Whether ``name`` at ``pose`` keeps 10 cm (in xy) from the hand's start point, or stays
+    below or above it: what would otherwise be pressed at the first step."""
+    kb = KBS[scene]
+    kb.set_poses([(name, pose)])
+    fp = footprint(kb, name)
+    assert fp is not None
+    if not fp.z[0] < HAND_AT_START[2] < fp.z[1]:
+        return True
+    c, s = math.cos(fp.yaw), math.sin(fp.yaw)
+    d = HAND_AT_START[:2] - np.asarray(fp.centre)
+    local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+    outside = np.maximum(np.abs(local) - np.asarray(fp.half), 0.0)
+    gap = float(np.linalg.norm(outside)) if fp.kind == "box" else float(np.linalg.norm(d)) - fp.half[0]
+    return gap >= 0.10
+
+
 def _yaw_deg(pose: np.ndarray) -> float:
     return math.degrees(math.atan2(pose[1, 0], pose[0, 0]))
 
@@ -93,6 +113,7 @@ def _wiping(condition: str, p: Placement) -> None:
     assert -90.01 <= _yaw_deg(wiper) <= 90.01
     for name, pose in (("window", window), ("wiper", wiper)):  # on the table, x 0.35-1.15, y -0.40-0.40
         assert _inside_region("wiping", name, pose, (0.35, 1.15), (-0.40, 0.40)), name
+        assert _clear_of_the_hand_at_start("wiping", name, pose), name
     assert KIN["wiping"].is_reachable(wiper @ KBS["wiping"].grasps("wiper")[0].frame)
 
 
@@ -144,6 +165,19 @@ def test_deterministic_per_seed_whatever_the_set(task: str) -> None:
     assert via_all.variant == variants(task, "all")[seed % len(variants(task, "all"))]
     if via_all.variant in wide:
         assert via_all.poses == placement_for(task, seed, variant=via_all.variant).poses
+
+
+def test_the_hand_check_by_hand() -> None:
+    """The window's pane (z 0.72-1.22) in front of the hand is caught, beside it is not; the
+    bottle (top at 0.96) stands below the hand."""
+    window = np.eye(4)
+    window[:3, 3] = [0.66, 0.0, 0.72]
+    assert not _clear_of_the_hand_at_start("wiping", "window", window)
+    window[:3, 3] = [0.80, 0.0, 0.72]  # 18 cm ahead, less the pane's 1 cm half-thickness
+    assert _clear_of_the_hand_at_start("wiping", "window", window)
+    bottle = np.eye(4)
+    bottle[:3, 3] = [0.62, 0.0, 0.72]
+    assert _clear_of_the_hand_at_start("pouring", "bottle", bottle)
 
 
 def test_standard_is_the_default_and_unchanged() -> None:

@@ -20,8 +20,9 @@ drawn from a generator seeded by ``(seed, family, condition)``.
 **Reachable by construction.** A candidate is kept only if (cheap tests first):
 
 1. every moved object rests inside its support's region of interest, keeps
-   :data:`CLEARANCE` to the other objects' footprints (``care_kb.kb.placement``), and — for
-   the night stand — keeps :data:`PEDESTAL_CLEARANCE` to the arm's pedestal;
+   :data:`CLEARANCE` to the other objects' footprints (``care_kb.kb.placement``) and
+   :data:`START_CLEARANCE` to the arm as it stands at the start, and — for the night stand —
+   keeps :data:`PEDESTAL_CLEARANCE` to the arm's pedestal;
 2. every key frame of the task (the grasp, the lift, the bottle tilted at the bowl's pouring
    frame, the wiper's edge on the glass at both ends of a stroke, the handle closed, half
    open and open) is reached by cold IK (:class:`~care_kb.evaluation.reach.ReachChecker`);
@@ -75,6 +76,13 @@ EDGE_MARGIN = 0.04
 """Gap (m) kept between a footprint and the edge of its support's region of interest."""
 PEDESTAL_CLEARANCE = 0.10
 """Gap (m) kept between the night stand and the arm's pedestal."""
+START_CLEARANCE = 0.10
+"""Gap (m) kept between every placed object and the arm as it stands at the session's start
+(the hand at ``care_kb.control.session.START_OFFSET``, the forearm behind it): an object
+there is pressed at the first step and the arm is held (``contact_hold``) from the start."""
+START_BAND = 0.03
+"""Half-height (m) of that volume about the hand's start height (1.0 m): the window's pane
+(up to 1.22 m) reaches it, a bottle (0.96 m) standing below the hand does not."""
 DECIMALS = 4
 """Sampled values are rounded to 0.1 mm / 0.1 mrad before they are checked and reported."""
 
@@ -214,6 +222,18 @@ class _World:
         return ((max(bounds[0][0], float(lo[0])), min(bounds[0][1], float(hi[0]))),
                 (max(bounds[1][0], float(lo[1])), min(bounds[1][1], float(hi[1]))))
 
+    def clear_of_arm_at_start(self, fps: Sequence[Footprint]) -> bool:
+        """None of ``fps`` comes within :data:`START_CLEARANCE` of the arm at its start pose: a
+        box from the base's axis to the hand, :data:`START_BAND` above and below it."""
+        hand = self.reach.start[:3, 3]
+        base = self.base[:3, 3]
+        reach = float(np.linalg.norm(hand[:2] - base[:2]))
+        yaw = math.atan2(hand[1] - base[1], hand[0] - base[0])
+        centre = 0.5 * (hand[:2] + base[:2])
+        arm = Footprint("arm at start", "box", (float(centre[0]), float(centre[1])), yaw,
+                        (0.5 * reach, 0.0), (float(hand[2]) - START_BAND, float(hand[2]) + START_BAND))
+        return not any(fp.overlaps(arm, START_CLEARANCE) for fp in fps)
+
     def clear(self, fps: Sequence[Footprint], moved: Sequence[str], support: str) -> bool:
         """No two of ``fps`` overlap (with :data:`CLEARANCE`), nor any with an unmoved object."""
         for i, a in enumerate(fps):
@@ -270,6 +290,8 @@ def _pouring(world: _World, rng: np.random.Generator, variant: str) -> Any:
         return None
     if not world.clear(fps, ["bottle", "bowl"], "desk") or fp_spot.overlaps(fps[1], CLEARANCE):
         return None
+    if not world.clear_of_arm_at_start(fps):
+        return None
     key, path = pouring_frames(kb, bottle, bowl, world.base)
     if not world.reachable(key, [path]):
         return None
@@ -303,7 +325,7 @@ def _wiping(world: _World, rng: np.random.Generator, variant: str) -> Any:
     fps = [world.footprint("window", window), world.footprint("wiper", wiper)]
     if not all(world.on_support(fp, "table") for fp in fps):
         return None
-    if not world.clear(fps, ["window", "wiper"], "table"):
+    if not world.clear(fps, ["window", "wiper"], "table") or not world.clear_of_arm_at_start(fps):
         return None
     shared, direct = (wiping_frames(kb, wiper, window, aligned) for aligned in (False, True))
     if not world.reachable([*shared[1:7], *direct[3:7]], [shared, direct]):
@@ -331,7 +353,7 @@ def _drawer(world: _World, rng: np.random.Generator, variant: str) -> Any:
     centre, half = pedestal_box(world.base)
     pedestal = Footprint("pedestal", "box", (float(centre[0]), float(centre[1])), 0.0,
                          (float(half[0]), float(half[1])), (0.0, float(2 * half[2])))
-    if fp.overlaps(pedestal, PEDESTAL_CLEARANCE):
+    if fp.overlaps(pedestal, PEDESTAL_CLEARANCE) or not world.clear_of_arm_at_start([fp]):
         return None
     normal = drawer[:3, 0]
     sees_front = float(normal[:2] @ (world.eye[:2] - drawer[:2, 3])) > 0.0

@@ -67,9 +67,9 @@ from .reach import ReachChecker
 Array = np.ndarray
 Range = tuple[float, float]
 
-MAX_ATTEMPTS = 1000
+MAX_ATTEMPTS = 4000
 """Draws before giving up on a seed (never reached: the standard ranges need up to ~25, the wide
-ones up to ~170 in 40 seeds per condition)."""
+ones up to ~600 in 40 seeds per condition, the steep windows the most)."""
 CLEARANCE = 0.03
 """Gap (m) kept between the footprints of objects on the same support."""
 EDGE_MARGIN = 0.04

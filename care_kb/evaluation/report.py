@@ -147,7 +147,7 @@ def failures_table(results: Sequence[TrialResult]) -> str:
 
 
 def success_cell(successes: int, n: int) -> str:
-    """``18/20 (90 %; 68–97 %)``: the count, the rate and its Wilson 95 % interval."""
+    """``18/20 (90 %; 70–97 %)``: the count, the rate and its Wilson 95 % interval."""
     if n == 0:
         return "–"
     lo, hi = wilson(successes, n)

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from .metrics import ALL_TRIALS, LABELS, METRICS, SUCCESS_ONLY
+from .protocol import seed_set
 from .study import ExtraResult, StudyConfig
 from .trial import TrialResult, path_arrays
 
@@ -95,7 +96,7 @@ def table1(summary: Sequence[dict[str, Any]], tasks: Sequence[str], modes: Seque
                 continue
             t = row["seconds"]
             cells += [
-                f"{row['successes']}/{row['trials']} ({100 * row['success_rate']:.0f} %)",
+                success_cell(row["successes"], row["trials"]),
                 f"{_fmt(t['mean'])} ± {_fmt(t['std'])}" if t["n"] else "–",
                 _fmt(t["median"]),
             ]
@@ -134,12 +135,33 @@ def metrics_table(summary: Sequence[dict[str, Any]]) -> str:
 
 
 def variants_table(summary: Sequence[dict[str, Any]]) -> str:
-    lines = ["| operator | task | mode | condition | success |", "|---|---|---|---|---|"]
+    lines = ["| operator | task | mode | condition | success (95 % interval) |", "|---|---|---|---|---|"]
     for row in summary:
         for name, v in row["variants"].items():
-            lines.append(f"| {row.get('operator', '')} | {row['task']} | {row['mode']} | {name} "
-                         f"| {v['successes']}/{v['trials']} |")
+            lines.append(f"| {row.get('operator', '')} | {row['task']} | {row['mode']} | {name} | "
+                         f"{success_cell(v['successes'], v['trials'])} |")
     return "\n".join(lines)
+
+
+def failures_table(results: Sequence[TrialResult]) -> str:
+    """Every failed trial with the seed that reproduces it (``run_trial`` on its spec)."""
+    failed = [r for r in results if not r.success]
+    if not failed:
+        return "No trial failed."
+    lines = ["| task | mode | trial seed | placements | condition | ran (s) | IK failures | completed |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in failed:
+        lines.append(f"| {r.task} | {r.mode} | {r.seed} | {r.placements} | {r.variant} | {r.seconds:.0f} "
+                     f"| {r.ik_failures} | {', '.join(r.completed) or '–'} |")
+    return "\n".join(lines)
+
+
+def success_cell(successes: int, n: int) -> str:
+    """``18/20 (90 %; 70–97 %)``: the count, the rate and its Wilson 95 % interval."""
+    if n == 0:
+        return "–"
+    lo, hi = wilson(successes, n)
+    return f"{successes}/{n} ({100 * successes / n:.0f} %; {100 * lo:.0f}–{100 * hi:.0f} %)"
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -193,11 +215,17 @@ def markdown(
         "",
         f"{len(results)} trials: tasks {', '.join(tasks) or '–'}, modes {', '.join(config.modes)}, "
         f"{config.trials} trial(s) each, seed {config.seed} (trial seeds {config.seed}·1000 + index), "
+        f"{config.placements} placements, "
         f"operator famil{'y' if len(names) == 1 else 'ies'} {', '.join(names)}, time limits "
         + ", ".join(f"{t} {config.time_limits[t]:.0f} s" for t in tasks)
         + f". Wall time {wall_seconds:.0f} s on {config.workers} worker(s), the trials' CPU time "
         f"{sum(r.cpu_seconds for r in results):.0f} s"
         + (" (quick study)." if config.quick else "."),
+        "",
+        f"**Seed set: {seed_set(config.seed)}** (study seed {config.seed}; study seeds 0–99 are the "
+        "development set, ≥ 1000 the held-out one: docs/evaluation.md). "
+        f"**Placements: {config.placements}** (the condition of every trial is in results.json and "
+        "below).",
         "",
         "## Table 1: success and completion time",
         "",
@@ -207,6 +235,9 @@ def markdown(
             parts += [f"### Operator: {name}", ""]
         parts += [table1(summary, tasks, config.modes, name), ""]
     parts += [
+        f"Success: trials that succeeded, the rate and its Wilson 95 % interval ({seed_set(config.seed)} "
+        "seeds).",
+        "",
         "Completion time is simulated seconds from the start to the moment the task's outcome "
         "held (successful trials only). The thesis column is Table 1 of the thesis: people with "
         "a SpaceMouse and shared autonomy, in OpenRAVE — a reference, not a like-for-like figure.",
@@ -238,7 +269,14 @@ def markdown(
         "",
         "## Success per placement condition",
         "",
+        f"Conditions of the {config.placements} set (care_kb/evaluation/placement_conditions.py); "
+        "the interval is Wilson's, 95 %.",
+        "",
         variants_table(summary),
+        "",
+        "## Failed trials",
+        "",
+        failures_table(results),
         "",
     ]
     if figures:

@@ -1,6 +1,7 @@
 """The pour judge reads the physical world: synthetic pours through the simulator (the bottle
 moved frame by frame, the liquid flowing as it will) — a slow full pour passes, a flick over
-the bowl, a spill and a bottle left lying fail."""
+the bowl, a spill, too little, a bottle left lying, tilted or still held, and a bowl knocked
+over fail."""
 
 from __future__ import annotations
 
@@ -26,9 +27,10 @@ def tilted(angle: float, mouth_at: np.ndarray) -> np.ndarray:
 Pour = Callable[[Executor], Iterator[np.ndarray]]
 
 
-def judged(pour: Pour, end: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[bool, dict]:
+def judged(pour: Pour, end: Callable[[np.ndarray], np.ndarray] | None = None, *,
+           after: Callable[[Executor], None] | None = None) -> tuple[bool, dict]:
     """Run ``pour`` (bottle frames, one a step), put the bottle back where it stood (or at
-    ``end(home)``), let it settle, and ask the judge."""
+    ``end(home)``), do ``after`` to the world, let it settle, and ask the judge."""
     kb = KnowledgeBase.from_scene("pouring")
     judge = PourJudge(kb)
     ok = False
@@ -40,20 +42,23 @@ def judged(pour: Pour, end: Callable[[np.ndarray], np.ndarray] | None = None) ->
             ok = judge(kb, sim)
         final = home if end is None else end(home)
         sim.set_object_pose("bottle", final)
+        if after is not None:
+            after(sim)
         for _ in range(60):
             sim.advance(DT)
             ok = judge(kb, sim)
     return ok, judge.details()
 
 
-def slow_pour(offset: np.ndarray) -> Pour:
+def slow_pour(offset: np.ndarray, until: float = 2.1e-4) -> Pour:
     """The mouth held 14 cm above the bowl's bottom (shifted by ``offset``), tilted slowly from
-    70° on, holding the tilt once it pours, until the bowl holds a glass (200 mL); then back."""
+    70° on, holding the tilt once it pours, until ``until`` m³ left the bottle (a glass,
+    200 mL, and a little); then back."""
     def pour(sim: Executor) -> Iterator[np.ndarray]:
         over = sim.object_pose("bowl")[:3, 3] + np.array([0.0, 0.0, 0.14]) + offset
         angle = math.radians(70.0)
         steps = 0
-        while sim.liquids.left["bottle"] < 2.1e-4 and steps < 3000:
+        while sim.liquids.left["bottle"] < until and steps < 3000:
             if sim.liquids.flowing("bottle") < 3e-5:
                 angle = min(angle + 0.002, math.radians(120.0))
             yield tilted(angle, over)
@@ -97,6 +102,55 @@ def test_a_good_pour_with_the_bottle_left_lying_fails() -> None:
     ok, details = judged(slow_pour(np.array([-0.03, 0.0, 0.0])), end=lying)
     assert not ok
     assert details["poured_ml"] >= 160.0  # the pour itself was fine
+
+
+GOOD = np.array([-0.03, 0.0, 0.0])
+
+
+def test_a_clean_pour_of_too_little_fails() -> None:
+    ok, details = judged(slow_pour(GOOD, until=1.2e-4))  # 120 mL of the 160 mL needed
+    assert not ok
+    assert details["poured_ml"] < 160.0 and details["spilled_ml"] <= 0.05 * details["left_source_ml"]
+
+
+def test_a_good_pour_with_the_bottle_still_in_the_hand_fails() -> None:
+    def grip(sim: Executor) -> None:
+        sim.bind("bottle")
+
+    ok, details = judged(slow_pour(GOOD), after=grip)
+    assert not ok
+    assert details["poured_ml"] >= 160.0
+
+
+def test_a_good_pour_with_the_bottle_put_back_tilted_fails() -> None:
+    """Standing on the desk but 15° from upright (beyond the 8° the judges allow), held so."""
+    def tilted_home(home: np.ndarray) -> np.ndarray:
+        return make_pose(home[:3, :3] @ rot_x(math.radians(15.0))[:3, :3], home[:3, 3])
+
+    kb = KnowledgeBase.from_scene("pouring")
+    with Executor(kb, mode="kinematic") as sim:
+        judge = PourJudge(kb)
+        for T in slow_pour(GOOD)(sim):
+            sim.set_object_pose("bottle", T)
+            sim.advance(DT)
+            judge(kb, sim)
+        home = kb.pose("bottle")
+        sim.set_object_pose("bottle", tilted_home(home))
+        verdicts = [judge(kb, sim) for _ in range(40)]  # the state as built, not advanced
+        assert not any(verdicts)
+        sim.set_object_pose("bottle", home)  # the same pour, the bottle upright: passes
+        assert [judge(kb, sim) for _ in range(40)][-1]
+
+
+def test_a_good_pour_then_the_bowl_knocked_over_fails() -> None:
+    def topple(sim: Executor) -> None:
+        bowl = sim.object_pose("bowl")
+        over = make_pose(rot_x(math.radians(100.0))[:3, :3], bowl[:3, 3] + [0.0, 0.0, 0.05])
+        sim.set_object_pose("bowl", over)
+
+    ok, details = judged(slow_pour(GOOD), after=topple)
+    assert not ok
+    assert details["poured_ml"] < 160.0  # the bowl poured its water out
 
 
 def test_wilson_interval_hand_checked() -> None:

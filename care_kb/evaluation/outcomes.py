@@ -7,16 +7,18 @@ counts as ``open``). A comparison needs one criterion for both, so a trial is sc
 an experimenter watching the screen would score it, from the simulated objects' poses step
 by step (a judge is stateful: "the bottle was tilted over the bowl" is remembered):
 
-* ``pick-place`` — the bottle was held, and now stands upright (within 8°) on the desk,
-  let go, within :data:`PLACE_TOLERANCE` of its spot (12 cm to the freer side of where it
-  stood, the task's rule);
+* ``pick-place`` — the bottle was held, and now stands upright (within :data:`UPRIGHT_ANGLE`)
+  on the desk, let go, within :data:`PLACE_TOLERANCE` of its spot (12 cm to the freer side of
+  where it stood, the task's rule);
 * ``pour`` — the liquid (``care_kb.sim.liquid``): at least :data:`POURED_FRACTION` of a
   glass (``tasks.GLASS``) is in the bowl, at most :data:`SPILL_FRACTION` of what left the
-  bottle was spilled, and the bottle stands upright on a support again, let go;
-* ``wipe`` — the wiper's edge (its toolframe) swept the glass in contact (within
-  :data:`CONTACT` of the plane, inside the region of interest; lifted for at most
-  :data:`MAX_GAP`) in at least two strokes of :data:`MIN_STROKE` each, back and forth, and
-  the wiper now lies on the table, let go;
+  bottle was spilled, the bottle stands upright on a support again, let go, and the bowl
+  still stands on its support;
+* ``wipe`` — at least :data:`COVERAGE` of the glass's region of interest was swept by the
+  wiper's contact face while it touched the glass (within :data:`CONTACT` of the plane) and
+  lay flat on it (within :data:`FLAT`) — a grid of :data:`COVERAGE_CELL` cells
+  (:mod:`.coverage`) —, and the wiper now lies upright on the table, let go (strokes are
+  counted too, as a metric);
 * ``drawer`` — the drawer was pulled out to at least :data:`OPEN_FRACTION` of its travel and
   the hand let go of it.
 
@@ -36,15 +38,17 @@ from care_kb.control.tasks import GLASS, PLACED_WITHIN, pick_place_spot
 from care_kb.errors import UserError
 from care_kb.geometry import tilt_angle
 from care_kb.kb import CARE, KnowledgeBase
-from care_kb.kb.placement import roi_plane
+from care_kb.kb.placement import class_value, roi_plane
 from care_kb.sim.world_facts import resting_on, supports_of
+
+from .coverage import CoverageGrid
 
 Array = np.ndarray
 
 SETTLE = 0.2
 """Seconds an outcome must hold before it counts."""
-UPRIGHT = 0.99
-"""An object stands upright when its z axis is this close to world up (cos ≈ 8°)."""
+UPRIGHT_ANGLE = math.radians(8.0)
+"""An object stands upright when its z axis is within this angle of world up."""
 REST = 0.015
 """An object rests on its support when its frame is this close (m) to the support's top."""
 PLACE_TOLERANCE = PLACED_WITHIN
@@ -58,8 +62,15 @@ REVERSAL = 0.02
 """wipe: a sweep ends when the edge comes back this far (m) from its furthest point."""
 MAX_GAP = 0.3
 """wipe: a sweep survives the edge leaving the glass for at most this long (s): a wiper
-lifted for a moment still wipes the stroke."""
-STROKES = 2
+lifted for a moment still wipes the stroke (the stroke count, a metric)."""
+FLAT = math.radians(10.0)
+"""wipe: the face wipes only while its contact normal is within this angle of the glass's."""
+COVERAGE = 0.25
+"""wipe: the fraction of the glass's region of interest that must have been wiped: a quarter
+of the glass, which two swipes of the 8 cm face across the glass's 42 cm height (31 %) reach
+with room to spare; the task asks for two swipes (thesis 5.1)."""
+COVERAGE_CELL = 0.01
+"""wipe: the side (m) of the coverage grid's cells."""
 POURED_FRACTION = 0.8
 """pour: the fraction of the intended amount that must end up in the target."""
 SPILL_FRACTION = 0.05
@@ -104,7 +115,7 @@ class Judge:
 
 
 def _upright(T: Array) -> bool:
-    return bool(T[2, 2] >= UPRIGHT)
+    return bool(tilt_angle(T) <= UPRIGHT_ANGLE)
 
 
 class _RestsOn:
@@ -144,7 +155,8 @@ class PickPlaceJudge(Judge):
 class PourJudge(Judge):
     """The pour as the liquid shows it: at least :data:`POURED_FRACTION` of the intended
     amount (a glass, ``tasks.GLASS``) in the bowl, at most :data:`SPILL_FRACTION` of what left
-    the bottle spilled, and the bottle back upright on a support, let go."""
+    the bottle spilled, the bottle back upright on a support, let go, and the bowl standing
+    (a toppled bowl also pours its content out)."""
 
     task = "pour"
 
@@ -183,7 +195,9 @@ class PourJudge(Judge):
             return False
         if sim.bound is not None:
             return False
-        return resting_on(sim.object_pose(self.source), self.planes, None) is not None
+        source = sim.object_pose(self.source)
+        return (_upright(source) and resting_on(source, self.planes, None) is not None
+                and resting_on(sim.object_pose(self.target), self.planes, None) is not None)
 
     def details(self) -> dict[str, Any]:
         inside, spilled, left = self.amounts()
@@ -199,6 +213,11 @@ class PourJudge(Judge):
 
 
 class WipeJudge(Judge):
+    """Wiping as the glass shows it: the fraction of its region of interest the wiper's contact
+    face swept while touching (within :data:`CONTACT` of the plane) and flat (within
+    :data:`FLAT` of the glass), at least :data:`COVERAGE`, then the wiper lying on the table
+    again, upright and let go. Strokes are still counted, as a metric (``strokes``)."""
+
     task = "wipe"
 
     def __init__(self, kb: KnowledgeBase, dt: float = 0.01) -> None:
@@ -218,10 +237,14 @@ class WipeJudge(Judge):
         self.v = (p3 - p1) / self.height
         n = np.cross(self.u, self.v)
         self.n = n / np.linalg.norm(n)
+        self.face = contact_face(kb, "wiper")
+        self.grid = CoverageGrid(self.width, self.height, COVERAGE_CELL)
+        self._last_face: Array | None = None  # the face's corners (region coordinates) last step
         self.rests = _RestsOn(kb, "table")
         self.held = False
         self.strokes: list[float] = []
         self.skews: list[float] = []  # the edge's angle to the glass at each step in contact
+        self.flat_steps = 0
         self._anchor: float | None = None
         self._extreme: float | None = None
 
@@ -236,14 +259,29 @@ class WipeJudge(Judge):
         self._anchor = self._extreme = None
         self._gap = 0
 
+    def _sweep_face(self, edge_frame: Array, skew: float, d: float) -> None:
+        """Mark the glass the face swept since the last step, if it touches and lies flat."""
+        if abs(d) > CONTACT or skew > FLAT:
+            self._last_face = None
+            return
+        self.flat_steps += 1
+        corners = (edge_frame[:3, :3] @ self.face.T).T + edge_frame[:3, 3] - self.p1
+        face = np.column_stack((corners @ self.u, corners @ self.v))
+        self.grid.mark(face if self._last_face is None else np.vstack((self._last_face, face)))
+        self._last_face = face
+
     def update(self, sim: Any) -> None:
         if sim.bound != "wiper":
             self._end_sweep()
+            self._last_face = None
             return
         self.held = True
         edge_frame = sim.object_pose("wiper") @ self.tool
         q = edge_frame[:3, 3] - self.p1
         a, b, d = float(q @ self.u), float(q @ self.v), float(q @ self.n)
+        # the edge's contact normal (its z) against the glass's: 0 flat
+        skew = math.acos(min(1.0, abs(float(edge_frame[:3, 2] @ self.n))))
+        self._sweep_face(edge_frame, skew, d)
         touching = abs(d) <= CONTACT and -0.01 <= a <= self.width + 0.01 and -0.01 <= b <= self.height + 0.01
         if not touching:
             if self._anchor is not None:
@@ -254,8 +292,7 @@ class WipeJudge(Judge):
                     self._end_sweep()
             return
         self._gap = 0
-        # the edge's contact normal (its z) against the glass's: 0 flat
-        self.skews.append(math.acos(min(1.0, abs(float(edge_frame[:3, 2] @ self.n)))))
+        self.skews.append(skew)
         if self._anchor is None or self._extreme is None:
             self._anchor = self._extreme = a
             return
@@ -272,7 +309,7 @@ class WipeJudge(Judge):
         return len(self.strokes) + int(ongoing)
 
     def verdict(self, sim: Any) -> bool:
-        if sim.bound is not None or len(self.strokes) < STROKES:
+        if sim.bound is not None or self.grid.fraction < COVERAGE:
             return False
         T = sim.object_pose("wiper")
         return _upright(T) and self.rests(T)
@@ -281,9 +318,24 @@ class WipeJudge(Judge):
         # thesis 5.3: how flat the edge lay on the glass (0°: flat), over the steps in contact
         skew = [round(math.degrees(v), 2) for v in (float(np.median(self.skews)), self.skews[-1])] \
             if self.skews else [None, None]
-        return {"held": self.held, "strokes": self._strokes_now(), "stroke_lengths": list(self.strokes),
+        return {"held": self.held, "coverage": round(self.grid.fraction, 4),
+                "flat_contact_steps": self.flat_steps,
+                "strokes": self._strokes_now(), "stroke_lengths": list(self.strokes),
                 "contact_steps": len(self.skews), "contact_breaks": self.breaks,
                 "edge_skew_median_deg": skew[0], "edge_skew_last_deg": skew[1]}
+
+
+def contact_face(kb: KnowledgeBase, tool: str) -> Array:
+    """The corners (4×3, in the tool's toolframe) of the face a box-shaped tool wipes with: the
+    box's side through the toolframe, across the contact normal (the toolframe's z). The wiper's
+    toolframe sits on its end face (8 × 3 cm)."""
+    cls = kb.class_of(tool)
+    half = np.array([float(class_value(kb, cls, p)) / 2.0 for p in (CARE.sizeX, CARE.sizeY, CARE.sizeZ)])
+    tool_pose = kb.relative_pose(tool, CARE.toolframe)
+    assert tool_pose is not None
+    R = tool_pose[:3, :3]  # the toolframe's axes in the tool's frame: its x and y span the face
+    ex, ey = (float(np.abs(R[:, k]) @ half) for k in (0, 1))
+    return np.array([[sx * ex, sy * ey, 0.0] for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
 
 
 class DrawerJudge(Judge):

@@ -203,6 +203,9 @@ def test_swipes_off_the_glass_wipe_nothing() -> None:
         columns(w, off=0.03)  # 3 cm out: beyond the contact distance
         assert w.judge.grid.fraction == 0.0 and w.judge.details()["contact_steps"] == 0
         assert not w.put_back()
+    with wiping() as w:  # in the glass's plane but beside the glass (on the frame and beyond)
+        w.sweep((-0.10, 0.02), (-0.10, 0.40))
+        assert w.judge.grid.fraction == 0.0 and w.judge.details()["flat_contact_steps"] == 0
 
 
 def test_a_good_wipe_with_the_wiper_still_held_fails() -> None:

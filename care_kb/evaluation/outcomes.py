@@ -259,9 +259,9 @@ class WipeJudge(Judge):
         self._anchor = self._extreme = None
         self._gap = 0
 
-    def _sweep_face(self, edge_frame: Array, skew: float, d: float) -> None:
+    def _sweep_face(self, edge_frame: Array, skew: float, touching: bool) -> None:
         """Mark the glass the face swept since the last step, if it touches and lies flat."""
-        if abs(d) > CONTACT or skew > FLAT:
+        if not touching or skew > FLAT:
             self._last_face = None
             return
         self.flat_steps += 1
@@ -281,8 +281,8 @@ class WipeJudge(Judge):
         a, b, d = float(q @ self.u), float(q @ self.v), float(q @ self.n)
         # the edge's contact normal (its z) against the glass's: 0 flat
         skew = math.acos(min(1.0, abs(float(edge_frame[:3, 2] @ self.n))))
-        self._sweep_face(edge_frame, skew, d)
         touching = abs(d) <= CONTACT and -0.01 <= a <= self.width + 0.01 and -0.01 <= b <= self.height + 0.01
+        self._sweep_face(edge_frame, skew, touching)
         if not touching:
             if self._anchor is not None:
                 self._gap += 1

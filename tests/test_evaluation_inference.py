@@ -73,7 +73,13 @@ def test_care_kb_eval_tasks_inference(tmp_path: Path, monkeypatch: pytest.Monkey
 def test_the_study_covers_every_scene_and_noise_level() -> None:
     specs = inference.specs(StudyConfig(tasks=("inference",), trials=2))
     scenes = {s.scene for s in specs}
-    assert scenes == {"two_cups_symmetric", "two_cups", "sponge_table"}
+    assert scenes == {"two_cups_symmetric", "two_cups", "sponge_table", "pouring", "breakfast"}
+    assert set(inference.AMBIGUOUS) == {"two_cups_symmetric", "two_cups", "sponge_table"}
+    # the scenes not built to be ambiguous come after the others: the 12 ambiguous intentions
+    # keep the seeds they had (k = 1 … 12), the new ones take k = 13 …
+    ambiguous = sorted({s.seed for s in specs if s.scene in inference.AMBIGUOUS})
+    assert ambiguous == [1000 * k + i for k in range(1, 13) for i in range(2)]
+    assert min(s.seed for s in specs if s.scene not in inference.AMBIGUOUS) == 13_000
     assert {s.noise for s in specs} == set(inference.NOISE_LEVELS)
     at = [s for s in specs if s.noise == 0.1]
     assert len({s.seed for s in at}) == len(at)  # a seed per intention and trial …

@@ -20,7 +20,11 @@ cup — after which nothing is left to infer), or any other action completes (a 
 the operator has finished its sub-goals (the wiping stroke), or the time limit. At every
 step both rules name a candidate, from the same :class:`~care_kb.control.report.StepReport`:
 the **posterior**'s top (``report.posterior``) and the **closest** feasible candidate
-(``report.candidates``, the thesis's ranking, ties by action name).
+(``report.candidates``, the thesis's ranking, ties by action name), and beside it the fair
+baseline, the same rule with ties broken by a random order drawn from the trial's seed
+(``closest_seeded``, :mod:`.closest_rule`). Besides the three scenes built to be ambiguous
+(:data:`AMBIGUOUS`) the study scores the task scenes ``pouring`` and ``breakfast``, which are
+not (:data:`UNAMBIGUOUS`).
 
 **Figures** per scene and noise level, each a mean over its trials (all intentions):
 
@@ -37,8 +41,8 @@ the **posterior**'s top (``report.posterior``) and the **closest** feasible cand
 
 **How many.** ``--trials N`` (``StudyConfig.trials``) trials per intention and noise level —
 the main study's default, 20, unless given; ``--quick``: one, at noise 0.25. So the default
-study is 12 intentions × 3 noise levels × 20 = 720 trials (100 per scene and noise level for
-the cups, 40 for the sponge).
+study is 16 intentions × 3 noise levels × 20 = 960 trials (100 per scene and noise level for
+the cups, 40 for the sponge, the pouring scene and breakfast).
 
 Trials are seeded — ``seed·100000 + 1000·k + index`` for the ``k``-th intention (``index`` <
 1000, the study's ``MAX_TRIALS``: no two trials share a seed), the same at every noise level
@@ -67,6 +71,7 @@ from care_kb.errors import UserError
 from care_kb.kb import KnowledgeBase
 from care_kb.kb.holding import put_in_hand
 
+from .closest_rule import SeededTieBreak
 from .study import ExtraResult, StudyConfig
 
 Array = np.ndarray
@@ -186,10 +191,19 @@ INTENTIONS: dict[str, tuple[Intention, ...]] = {
     ),
     "sponge_table": (_wipe_table("sponge_table"), _place_sponge("sponge_table")),
 }
+UNAMBIGUOUS: dict[str, tuple[Intention, ...]] = {
+    # the task scenes, not built to confuse anyone: two objects 27 cm apart
+    "pouring": (_pour("pouring", "bowl"), _pick("pouring", "bottle")),
+    "breakfast": (_pour("breakfast", "cup"), _pick("breakfast", "bottle")),
+}
+INTENTIONS.update(UNAMBIGUOUS)  # after the ambiguous scenes: their trial seeds stay as they were
 AMBIGUOUS = ("two_cups_symmetric", "two_cups", "sponge_table")
-"""Scenes built to be ambiguous for the closest-object rule (all of them, here)."""
+"""Scenes built to be ambiguous for the closest-object rule; the others (:data:`UNAMBIGUOUS`)
+are the task scenes, scored too so that the baseline is also seen where it is not set up to
+fail."""
 QUICK_INTENTIONS = {"two_cups_symmetric": ("pour into cup_left", "pick cup_right"),
-                    "two_cups": ("pour into cup_empty",), "sponge_table": ("wipe table", "place sponge")}
+                    "two_cups": ("pour into cup_empty",), "sponge_table": ("wipe table", "place sponge"),
+                    "pouring": ("pour into bowl",), "breakfast": ("pick bottle",)}
 
 
 # ------------------------------------------------------------------------------------ trials
@@ -227,6 +241,9 @@ class InferenceTrial:
     closest_settling: float | None
     completed: list[str]
     wall_seconds: float
+    closest_seeded_accuracy: float = 0.0
+    """The closest-object rule with seeded random tie-breaking (:mod:`.closest_rule`)."""
+    closest_seeded_settling: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -280,6 +297,8 @@ def run_inference_trial(spec: InferenceSpec) -> InferenceTrial:
         operator = ScriptedOperator(intention.goals(session.world), seed=spec.seed, params=params, dof="xyz")
         posterior: list[str] = []
         closest: list[str] = []
+        seeded: list[str] = []
+        tiebreak = SeededTieBreak(spec.seed)
         assisted: list[str] = []
         times: list[float] = []
         ended = "time"
@@ -291,6 +310,7 @@ def run_inference_trial(spec: InferenceSpec) -> InferenceTrial:
             times.append(report.t)
             posterior.append(report.posterior[0].action if report.posterior else "")
             closest.append(report.candidates[0].action if report.candidates else "")
+            seeded.append(tiebreak.choose(report.candidates))
             assisted.append(report.activity or "")
             completed += [str(e["action"]) for e in report.events if e.get("kind") == "activity_done"]
             if _approach_over(report, intention):
@@ -309,6 +329,8 @@ def run_inference_trial(spec: InferenceSpec) -> InferenceTrial:
         accuracy(assisted, intention.action),
         settling(posterior, times, intention.action), settling(closest, times, intention.action),
         completed, round(time.perf_counter() - wall, 3),
+        closest_seeded_accuracy=accuracy(seeded, intention.action),
+        closest_seeded_settling=settling(seeded, times, intention.action),
     )
 
 
@@ -386,10 +408,13 @@ def summarize(trials: Sequence[InferenceTrial]) -> list[dict[str, Any]]:
             "intentions": sorted({t.intention for t in group}),
             "posterior_accuracy": round(statistics.fmean(t.posterior_accuracy for t in group), 4),
             "closest_accuracy": round(statistics.fmean(t.closest_accuracy for t in group), 4),
+            "closest_seeded_accuracy": round(statistics.fmean(t.closest_seeded_accuracy for t in group), 4),
             "assisted_accuracy": round(statistics.fmean(t.assisted_accuracy for t in group), 4),
             "posterior_settling_s": _median_settling([t.posterior_settling for t in group],
                                                      durations),
             "closest_settling_s": _median_settling([t.closest_settling for t in group], durations),
+            "closest_seeded_settling_s": _median_settling([t.closest_seeded_settling for t in group],
+                                                          durations),
             "posterior_settled": round(sum(t.posterior_settling is not None for t in group) / len(group), 4),
             "closest_settled": round(sum(t.closest_settling is not None for t in group) / len(group), 4),
             "approach_s": round(statistics.median(durations), 3),
@@ -410,6 +435,8 @@ def per_intention(trials: Sequence[InferenceTrial]) -> list[dict[str, Any]]:
                 "scene": scene, "intention": intention.label, "trials": len(group),
                 "posterior_accuracy": round(statistics.fmean(t.posterior_accuracy for t in group), 4),
                 "closest_accuracy": round(statistics.fmean(t.closest_accuracy for t in group), 4),
+                "closest_seeded_accuracy": round(statistics.fmean(t.closest_seeded_accuracy
+                                                                  for t in group), 4),
                 "assisted_accuracy": round(statistics.fmean(t.assisted_accuracy for t in group), 4),
                 "posterior_settling_s": _median_settling([t.posterior_settling for t in group],
                                                          [t.seconds for t in group]),
@@ -427,22 +454,28 @@ def markdown(rows: Sequence[dict[str, Any]], by_intention: Sequence[dict[str, An
         "Fraction of the steps after the first 25 % of the approach at which each rule names the "
         "action the simulated person means; median time until it names it for good (a trial that "
         "never settles counts as its whole approach). Posterior: the command-history posterior; "
-        "closest: the thesis's closest-object rule, on the same steps.",
+        "closest: the thesis's closest-object rule, on the same steps, ties by action name; "
+        "seeded: the same rule, ties broken by a random order drawn from the trial's seed. "
+        "Scenes marked * are built to be ambiguous.",
         "",
-        "| scene | noise | trials | posterior | closest | assisted | settling posterior (s) | "
-        "settling closest (s) | approach (s) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| scene | noise | trials | posterior | closest | seeded | assisted | settling posterior (s) | "
+        "settling closest (s) | settling seeded (s) | approach (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r['scene']} | {r['noise']:.2f} | {r['trials']} | {r['posterior_accuracy']:.1%} | "
-                     f"{r['closest_accuracy']:.1%} | {r['assisted_accuracy']:.1%} | "
-                     f"{r['posterior_settling_s']:.2f} | "
-                     f"{r['closest_settling_s']:.2f} | {r['approach_s']:.2f} |")
-    lines += ["", "| scene | intention | trials | posterior | closest | assisted | settling posterior (s) | "
-              "settling closest (s) |", "|---|---|---|---|---|---|---|---|"]
+        star = " *" if r["ambiguous"] else ""
+        lines.append(f"| {r['scene']}{star} | {r['noise']:.2f} | {r['trials']} | "
+                     f"{r['posterior_accuracy']:.1%} | "
+                     f"{r['closest_accuracy']:.1%} | {r['closest_seeded_accuracy']:.1%} | "
+                     f"{r['assisted_accuracy']:.1%} | {r['posterior_settling_s']:.2f} | "
+                     f"{r['closest_settling_s']:.2f} | {r['closest_seeded_settling_s']:.2f} | "
+                     f"{r['approach_s']:.2f} |")
+    lines += ["", "| scene | intention | trials | posterior | closest | seeded | assisted | "
+              "settling posterior (s) | settling closest (s) |", "|---|---|---|---|---|---|---|---|---|"]
     for r in by_intention:
         lines.append(f"| {r['scene']} | {r['intention']} | {r['trials']} | {r['posterior_accuracy']:.1%} | "
-                     f"{r['closest_accuracy']:.1%} | {r['assisted_accuracy']:.1%} | "
+                     f"{r['closest_accuracy']:.1%} | {r['closest_seeded_accuracy']:.1%} | "
+                     f"{r['assisted_accuracy']:.1%} | "
                      f"{r['posterior_settling_s']:.2f} | "
                      f"{r['closest_settling_s']:.2f} |")
     return "\n".join(lines) + "\n"

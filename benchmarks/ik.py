@@ -4,6 +4,11 @@ Cases (one JSON object per line with ``--json``):
 
 * ``cold_mid_seed`` — every solve starts from the mid-limit configuration (the iiwa's is all
   zeros, arm straight up: a singular seed) with random restarts within a 5 ms budget;
+* ``cold_mid_seed_wall`` — the same with the 5 ms budget counted in wall-clock time
+  (``time.perf_counter``, ``IKOptions.wall_clock``) as TRAC-IK counts it; beside PyBullet's one
+  try, the fair baseline ``baseline_restarts_*``: PyBullet's IK from the mid seed, then from
+  random configurations within the limits, until a solve checks out or the same 5 ms of wall
+  clock have passed;
 * ``warm_teleop`` — the seed is within 0.15 rad (per joint) of the generating configuration,
   as on the teleoperation hot path; no restarts.
 
@@ -16,7 +21,8 @@ near 3e-4 m and solves nothing at 1e-5, so the main baseline is the variant with
 (its results outside the limits count as failures); the null-space variant is reported as
 ``baseline_limits_*``.
 Times are wall-clock (``*_ms``); ``cpu_mean_ms`` is this thread's CPU time per solve, which
-a loaded machine does not inflate (the IK budget is counted in it too).
+a loaded machine does not inflate (the IK budget is counted in it too, except in
+``cold_mid_seed_wall``: ``budget_clock``).
 Reference (TRAC-IK README, iiwa 14): TRAC-IK 99.84 % at 0.31 ms, KDL 37.64 % at 3.38 ms.
 
     python benchmarks/ik.py [--quick] [--json] [--n N] [--seed S]
@@ -103,13 +109,29 @@ class PyBulletIK:
         elapsed = time.perf_counter() - t0
         return np.array(out[:7]), elapsed
 
+    def solve_with_restarts(self, kin: Kinematics, target: np.ndarray, seed: np.ndarray,
+                            rng: np.random.Generator, budget: float) -> tuple[bool, float, int]:
+        """PyBullet's IK given what ours gets: from ``seed`` first, then from random
+        configurations within the limits, until a solve checks out or ``budget`` seconds of
+        wall-clock time (``time.perf_counter``) have passed. (solved, seconds, restarts)."""
+        robot = kin.robot
+        t0 = time.perf_counter()
+        q0, restarts = seed, 0
+        while True:
+            q, _ = self.solve(target, q0)
+            if solved(kin, q, target):
+                return True, time.perf_counter() - t0, restarts
+            if time.perf_counter() - t0 >= budget:
+                return False, time.perf_counter() - t0, restarts
+            q0, restarts = rng.uniform(robot.lower, robot.upper), restarts + 1
+
     def close(self) -> None:
         pb.disconnect(self.client)
 
 
 def run_case(name: str, kin: Kinematics, targets: list[np.ndarray], seeds: list[np.ndarray | None],
              ours: Callable[[np.ndarray, np.ndarray | None], np.ndarray], baseline: PyBulletIK,
-             seed: int) -> dict[str, object]:
+             seed: int, clock: str = "cpu", restarts: bool = False) -> dict[str, object]:
     times, cpu, ok = [], [], 0
     for target, q0 in zip(targets, seeds, strict=True):
         t0, c0 = time.perf_counter(), time.thread_time()
@@ -130,9 +152,24 @@ def run_case(name: str, kin: Kinematics, targets: list[np.ndarray], seeds: list[
     ms = sorted(t * 1e3 for t in times)
     b_ms = [t * 1e3 for t in b_times]
     mean, b_mean = statistics.fmean(ms), statistics.fmean(b_ms)
+    fair: dict[str, object] = {}
+    if restarts:  # the fair baseline: PyBullet with random restarts in the same wall-clock budget
+        rng = np.random.default_rng(seed + 1)
+        r_ok, r_times, r_restarts = 0, [], []
+        for target, q0 in zip(targets, seeds, strict=True):
+            start = mid if q0 is None else q0
+            ok_r, elapsed, k = baseline.solve_with_restarts(kin, target, start, rng, BUDGET_S)
+            r_ok += ok_r
+            r_times.append(elapsed * 1e3)
+            r_restarts.append(k)
+        fair = {"baseline_restarts": "pybullet_with_random_restarts_same_wall_budget",
+                "baseline_restarts_solve_rate": round(r_ok / n, 5),
+                "baseline_restarts_mean_ms": round(statistics.fmean(r_times), 4),
+                "baseline_restarts_median_ms": round(statistics.median(r_times), 4),
+                "baseline_restarts_mean_restarts": round(statistics.fmean(r_restarts), 2)}
     return {
         "bench": "ik", "case": name, "n": n, "seed": seed,
-        "tolerance": TOL, "budget_ms": BUDGET_S * 1e3,
+        "tolerance": TOL, "budget_ms": BUDGET_S * 1e3, "budget_clock": clock,
         "solve_rate": round(ok / n, 5),
         "mean_ms": round(mean, 4), "median_ms": round(statistics.median(ms), 4),
         "p99_ms": round(ms[min(n - 1, int(0.99 * n))], 4),
@@ -144,6 +181,7 @@ def run_case(name: str, kin: Kinematics, targets: list[np.ndarray], seeds: list[
         "speedup": round(b_mean / mean, 2),
         "baseline_limits_solve_rate": round(l_ok / n, 5),
         "baseline_limits_mean_ms": round(statistics.fmean(l_times) * 1e3, 4),
+        **fair,
     }
 
 
@@ -160,6 +198,8 @@ def main(argv: list[str] | None = None) -> int:
     kin = Kinematics(robot)
     solver = IKSolver(robot, IKOptions(tol_position=TOL, tol_rotation=TOL, time_budget=BUDGET_S),
                       seed=args.seed)
+    wall_solver = IKSolver(robot, IKOptions(tol_position=TOL, tol_rotation=TOL, time_budget=BUDGET_S,
+                                            wall_clock=True), seed=args.seed)
     rng = np.random.default_rng(args.seed)
     q_true = rng.uniform(robot.lower, robot.upper, size=(n, robot.nq))
     targets = [kin.fk(q) for q in q_true]
@@ -172,8 +212,13 @@ def main(argv: list[str] | None = None) -> int:
     def ik(target: np.ndarray, q0: np.ndarray | None) -> np.ndarray:
         return solver.solve(target, q0).q
 
+    def ik_wall(target: np.ndarray, q0: np.ndarray | None) -> np.ndarray:
+        return wall_solver.solve(target, q0).q
+
     cases = [
         run_case("cold_mid_seed", kin, targets, [None] * n, ik, baseline, args.seed),
+        run_case("cold_mid_seed_wall", kin, targets, [None] * n, ik_wall, baseline, args.seed,
+                 clock="wall", restarts=True),
         run_case("warm_teleop", kin, targets, list(warm), ik, baseline, args.seed),
     ]
     baseline.close()
@@ -184,7 +229,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{case['case']:14s} n={case['n']}  solve rate {case['solve_rate']:.2%}  "
                   f"mean {case['mean_ms']:.3f} ms  median {case['median_ms']:.3f} ms  "
                   f"p99 {case['p99_ms']:.3f} ms | pybullet {case['baseline_solve_rate']:.2%} "
-                  f"mean {case['baseline_mean_ms']:.3f} ms")
+                  f"mean {case['baseline_mean_ms']:.3f} ms"
+                  + (f" | pybullet + restarts {case['baseline_restarts_solve_rate']:.2%} "
+                     f"mean {case['baseline_restarts_mean_ms']:.3f} ms"
+                     if "baseline_restarts" in case else ""))
     return 0
 
 

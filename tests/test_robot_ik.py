@@ -107,3 +107,24 @@ def test_ik_never_leaves_the_joint_limits(position, quaternion, seed) -> None:
     assert result.q.shape == (7,)
     assert np.all(result.q >= robot.lower) and np.all(result.q <= robot.upper)
     assert result.success == (result.position_error <= TOL and result.rotation_error <= TOL)
+
+
+def test_the_budget_is_counted_on_the_wall_clock_when_asked(kin: Kinematics,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """``wall_clock``: the deadline follows ``time.perf_counter``. A wall clock that moves a
+    second at each reading ends an unreachable solve after its first attempt (no restart) when
+    the budget is wall-clock time, and does not touch it when the budget is CPU time."""
+    import itertools
+    import time as real_time
+    from types import SimpleNamespace
+
+    from care_kb.robot import ik as ik_module
+
+    ticks = itertools.count()
+    monkeypatch.setattr(ik_module, "time", SimpleNamespace(perf_counter=lambda: float(next(ticks)),
+                                                           thread_time=real_time.thread_time))
+    target = pose_from_pos_quat(kin.robot.base_pose[:3, 3] + [2.0, 0.0, 0.0], [0, 0, 0, 1])
+    wall = IKSolver(kin.robot, IKOptions(time_budget=0.5, wall_clock=True), seed=0).solve(target)
+    assert not wall.success and wall.restarts == 0 and wall.message.startswith("time budget exhausted")
+    cpu = IKSolver(kin.robot, IKOptions(time_budget=0.01), seed=0).solve(target)
+    assert not cpu.success and cpu.restarts > 0

@@ -36,9 +36,12 @@ class IKOptions:
     tol_rotation: float = 1e-5
     """… and the rotation error (rad, angle of the residual rotation) at most this."""
     time_budget: float = 0.005
-    """Seconds for one solve, restarts included, in this thread's CPU time: a loaded machine
-    then makes solves slower but not less successful (wall-clock deadlines are the control
-    loop's business)."""
+    """Seconds for one solve, restarts included, in this thread's CPU time (or wall-clock time
+    with :attr:`wall_clock`): a loaded machine then makes solves slower but not less successful
+    (wall-clock deadlines are the control loop's business)."""
+    wall_clock: bool = False
+    """Count :attr:`time_budget` in wall-clock time (``time.perf_counter``), as TRAC-IK does,
+    instead of this thread's CPU time: the benchmark's protocol against TRAC-IK's figures."""
     max_iterations: int = 40
     """Iterations per attempt before restarting (or failing, without restarts)."""
     stall_iterations: int = 6
@@ -112,6 +115,7 @@ class IKSolver:
         self._llt = eigenpy.LLT(np.eye(6))
         self._eye6 = np.eye(6)
         self._base_inv = np.linalg.inv(robot.base_pose)
+        self._clock = time.perf_counter if self.options.wall_clock else time.thread_time
 
     def solve(self, target: np.ndarray, q0: np.ndarray | None = None, *, in_base: bool = False,
               restarts: bool | None = None, time_budget: float | None = None) -> IKResult:
@@ -124,7 +128,8 @@ class IKSolver:
         t0 = time.perf_counter()
         opt = self.options
         budget = opt.time_budget if time_budget is None else time_budget
-        deadline = time.thread_time() + budget
+        clock = self._clock
+        deadline = clock() + budget
         target = np.asarray(target, dtype=float)
         if target.shape != (4, 4) or not math.isfinite(target.sum()):
             raise ValueError("IK target must be a finite 4×4 pose")
@@ -152,12 +157,12 @@ class IKSolver:
                 reached = np.array(self._data.oMf[self._fid].homogeneous)  # FK(q): just computed
                 return IKResult(True, q, pe, re, total_iters, n_restarts,
                                 (time.perf_counter() - t0) * 1e3, "converged", reached)
-            if not allow_restarts or time.thread_time() >= deadline:
+            if not allow_restarts or clock() >= deadline:
                 break
             n_restarts += 1
             q, push = self._rng.uniform(self._lower, self._upper), False
         elapsed = (time.perf_counter() - t0) * 1e3
-        why = "time budget exhausted" if time.thread_time() >= deadline else "did not converge"
+        why = "time budget exhausted" if clock() >= deadline else "did not converge"
         best_pe, best_re = self._errors(best_q, goal)
         return IKResult(False, best_q, best_pe, best_re, total_iters, n_restarts, elapsed,
                         f"{why}: position error {best_pe:.2e} m, rotation error {best_re:.2e} rad")
@@ -179,7 +184,7 @@ class IKSolver:
         """
         opt = self.options
         model, data, fid, llt, eye6 = self._model, self._data, self._fid, self._llt, self._eye6
-        lower, upper = self._lower, self._upper
+        lower, upper, clock = self._lower, self._upper, self._clock
         tol_p2, tol_r2 = opt.tol_position ** 2, opt.tol_rotation ** 2
         jlog_cost = opt.jlog6_above ** 2
         best_cost, stall = np.inf, 0
@@ -206,7 +211,7 @@ class IKSolver:
                     return q, it, p2 ** 0.5, r2 ** 0.5, True
             if it == opt.max_iterations or stall >= opt.stall_iterations:
                 break
-            if time.thread_time() >= deadline:
+            if clock() >= deadline:
                 break
             jac = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
             if cost > jlog_cost:  # far off: linearise log6 too (≈ identity near the goal)

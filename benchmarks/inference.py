@@ -14,6 +14,9 @@ and one manipulator on a wheelchair (its base moves). For each size (10, 100, 1,
   (SPARQL), keep those within reach, ground them and evaluate every precondition;
 * ``query_world`` — the whole-world graph's query; baseline ``naive_reground``: ``ground(kb)``
   and ``state(kb)`` and every precondition evaluated on each query, as the thesis describes;
+* beside the naive baseline of each query case, the fair one (``cached_baseline_median_ms``,
+  ``speedup_vs_cached``): :class:`CachedEvaluator` — grounding cached, facts in memory, only
+  the evaluation of every precondition per query;
 * ``fact_change`` — one fact flipped in the graph (``graph.apply``): the edges of its two
   conditions move between the tables; ``free robot_arm`` (the fact with most edges) and an
   ``on`` fact are timed;
@@ -156,6 +159,48 @@ def naive_within_reach(kb: KnowledgeBase, registry: GeometricRegistry, reach: fl
     )
 
 
+class CachedEvaluator:
+    """The strongest evaluator without a graph: the grounding done once (the actions sorted
+    once, so a query's answer needs no sort), the facts read once into a set, and each query
+    only evaluates every action's preconditions — the symbolic ones against the set, the
+    geometric ones by the same registry the graph uses. It is told nothing when the world
+    changes (the graph follows the KB's changes; keeping this cache true would cost a re-read),
+    so it is the most favourable comparison for the baseline."""
+
+    def __init__(self, kb: KnowledgeBase, registry: GeometricRegistry, reach: float | None) -> None:
+        dom = domain()
+        types = object_types(kb)
+        if reach is not None:
+            base = kb.pose(ARM)[:3, 3]
+            points = DistancePoints(kb)
+            types = {n: t for n, t in types.items() if within_reach(points, dom, n, t, base, reach)}
+            actions = ground_facts(types, accepts_facts(kb, types), dom=dom)
+        else:
+            actions = ground(kb)
+        self.geometric = dom.geometric
+        self.actions = sorted(actions)
+        self.facts = frozenset(state(kb))
+        self.check = registry.bind(kb)
+
+    def feasible(self) -> list[GroundAction]:
+        facts, check, geometric = self.facts, self.check, self.geometric
+        return [a for a in self.actions
+                if all(check(c.fact) == c.positive if c.fact.predicate in geometric else c.holds(facts)
+                       for c in a.preconditions)]
+
+
+def with_cached(line: dict[str, Any], cached: Samples) -> dict[str, Any]:
+    """The fair baseline beside the naive one: :class:`CachedEvaluator`'s query."""
+    base = statistics.median(cached.wall)
+    line.update(
+        cached_baseline="cached_grounding_facts_in_memory",
+        cached_baseline_median_ms=round(base, 4),
+        cached_baseline_cpu_median_ms=round(statistics.median(cached.cpu), 4),
+        speedup_vs_cached=round(base / line["median_ms"], 1) if line["median_ms"] > 0 else None,
+    )
+    return line
+
+
 def estimated_world_actions(kb: KnowledgeBase) -> int:
     """How many actions grounding the whole world would give (counted, not built)."""
     dom = domain()
@@ -263,12 +308,14 @@ def bench_size(n: int, args: argparse.Namespace) -> list[dict[str, Any]]:
     q = timed(engine.feasible, reps, warmup=5)
     naive = timed(lambda: naive_within_reach(kb, registry, reach), naive_reps)
     assert naive_within_reach(kb, registry, reach) == feasible, "live graph and naive way disagree"
+    cached = CachedEvaluator(kb, registry, reach)
+    assert cached.feasible() == feasible, "live graph and cached evaluator disagree"
     lines.append(
-        with_baseline(
+        with_cached(with_baseline(
             record("query_within_reach", n, q, feasible=len(feasible), edges=engine.graph.stats().edges),
             "naive_reground_within_reach",
             naive,
-        )
+        ), timed(cached.feasible, reps // 4, warmup=2))
     )
 
     # holding a bottle (geometric checks run)
@@ -292,6 +339,9 @@ def bench_size(n: int, args: argparse.Namespace) -> list[dict[str, Any]]:
         geometric_per_query = (sum(registry.calls.values()) - calls0) / (reps + 5)
         naive = timed(lambda: naive_within_reach(kb, registry, reach), naive_reps)
         assert naive_within_reach(kb, registry, reach) == feasible_h
+        cached = CachedEvaluator(kb, registry, reach)
+        assert cached.feasible() == feasible_h
+        cached_q = timed(cached.feasible, reps // 4, warmup=2)
         held_line = with_baseline(
             record(
                 "query_within_reach_holding", n, q, holding=pick.args[0], feasible=len(feasible_h),
@@ -300,7 +350,7 @@ def bench_size(n: int, args: argparse.Namespace) -> list[dict[str, Any]]:
             "naive_reground_within_reach",
             naive,
         )
-        lines.append(held_line)
+        lines.append(with_cached(held_line, cached_q))
         place = next(a for a in engine.graph.paths if a.name == "place" and a.args[:2] == pick.args[:2])
         apply_effects(kb, place)
 
@@ -310,12 +360,14 @@ def bench_size(n: int, args: argparse.Namespace) -> list[dict[str, Any]]:
         q = timed(world_engine.feasible, max(20, reps // 10), warmup=2)
         naive = timed(lambda: naive_world(kb, registry), naive_reps if n <= 100 else 1)
         assert naive_world(kb, registry) == feasible_w
+        cached = CachedEvaluator(kb, registry, None)
+        assert cached.feasible() == feasible_w
         lines.append(
-            with_baseline(
+            with_cached(with_baseline(
                 record("query_world", n, q, feasible=len(feasible_w), edges=world_engine.graph.stats().edges),
                 "naive_reground",
                 naive,
-            )
+            ), timed(cached.feasible, max(20, reps // 10), warmup=2))
         )
         world_engine.close()
 

@@ -64,7 +64,7 @@ def test_pouring_pick_pour_place() -> None:
         session.close()
 
 
-def test_wiping_two_strokes_on_the_glass() -> None:
+def test_wiping_strokes_down_and_up_over_the_glass() -> None:
     session, reports, success, wiper = _run("wipe", probe="wiper")
     try:
         kb, sim = session.world, session.sim
@@ -92,10 +92,13 @@ def test_wiping_two_strokes_on_the_glass() -> None:
         assert offsets[0] < 0.011 and touching < 50
         on_glass = offsets[touching:] < 2e-3
         assert on_glass.mean() > 0.9, f"on the glass {on_glass.mean():.0%} of the wiping steps"
-        along = np.array([float((e - p1) @ (p2 - p1)) / float(np.linalg.norm(p2 - p1)) for e in edges])
-        sweep = np.diff(along)
-        assert along.max() - along.min() > 0.15
-        assert (sweep > 1e-4).sum() > 20 and (sweep < -1e-4).sum() > 20, "not two strokes"
+        across = np.array([float((e - p1) @ (p2 - p1)) / float(np.linalg.norm(p2 - p1)) for e in edges])
+        up = np.array([float((e - p1) @ (p3 - p1)) / float(np.linalg.norm(p3 - p1)) for e in edges])
+        sweep = np.diff(up)
+        width = float(np.linalg.norm(p2 - p1))
+        assert across.max() - across.min() > 0.6 * width, "the strokes do not spread over the pane"
+        assert up.max() - up.min() > 0.15
+        assert (sweep > 1e-4).sum() > 20 and (sweep < -1e-4).sum() > 20, "not down and up"
         # thesis 5.3: the edge lies flat on the glass — the contact normal (the toolframe's z)
         # into the pane, whatever heading the wiper was picked up with
         into = normal if float((sim.object_pose("window")[:3, 3] - p1) @ normal) >= 0 else -normal

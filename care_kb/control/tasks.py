@@ -331,10 +331,19 @@ def _tool_at(kb: KnowledgeBase, tool: str, where: Goal) -> Goal:
     return target
 
 
-def wipe_stroke(kb: KnowledgeBase, window: Array | None = None) -> tuple[Array, Array, Array]:
-    """``(left, right, toward_robot)``: the two ends of the stroke across the window's glass
-    and the glass's normal on the arm's side, in the window's frame, or in the world with the
-    window at pose ``window``. The stroke runs across the middle, 60 % of the way up."""
+WIPE_COLUMNS = (0.14, 0.38, 0.62, 0.86)
+"""Where (fractions of the glass's width) a person wiping the window draws their strokes: down
+and up in turn, the blade's 8 cm square to the stroke, a little apart, as one wipes a pane."""
+WIPE_ROWS = (0.8, 0.2)
+"""Where (fractions of the glass's height) each stroke starts and ends: clear of the frame."""
+
+
+def wipe_path(kb: KnowledgeBase, window: Array | None = None) -> tuple[list[Array], Array]:
+    """``(points, toward_robot)``: the blade's path over the window's glass — down the first
+    column, across, up the next, and so on (:data:`WIPE_COLUMNS`, :data:`WIPE_ROWS`) — and
+    the glass's normal on the arm's side, in the window's frame, or in the world with the
+    window at pose ``window``. A person cleans the pane, not one strip across it: the judge
+    asks for a quarter of the glass swept (``evaluation.coverage``)."""
     roi = kb.roi("window")
     assert roi is not None
     W = np.eye(4) if window is None else np.asarray(window, dtype=float)
@@ -342,30 +351,32 @@ def wipe_stroke(kb: KnowledgeBase, window: Array | None = None) -> tuple[Array, 
     normal = np.cross(p2 - p1, p3 - p1)
     normal /= np.linalg.norm(normal)
     toward_robot = -normal if (W[:3, :3].T @ normal)[0] > 0 else normal  # the ROI: the -x face
-    centre = p1 + 0.5 * (p2 - p1) + 0.6 * (p3 - p1)
-    return centre - 0.25 * (p2 - p1), centre + 0.25 * (p2 - p1), toward_robot
+    points = []
+    for i, u in enumerate(WIPE_COLUMNS):
+        rows = WIPE_ROWS if i % 2 == 0 else WIPE_ROWS[::-1]
+        points += [p1 + u * (p2 - p1) + v * (p3 - p1) for v in rows]
+    return points, toward_robot
 
 
 def _wipe_goals(kb: KnowledgeBase) -> list[SubGoal]:
-    left, right, toward_robot = wipe_stroke(kb)
+    path, toward_robot = wipe_path(kb)
     home = kb.pose("wiper")[:3, 3].copy()
-    into = np.zeros(3)  # the sweep runs on the glass's surface, as the person sees it
-    blade = _tool_at  # shorthand
+    blade = _tool_at  # shorthand; the sweep runs on the glass's surface, as the person sees it
+    strokes = [SubGoal(blade(kb, "wiper", _point_in("window", point)), tolerance=0.03, dwell=0.1,
+                       timeout=15.0, label=f"stroke {i}")
+               for i, point in enumerate(path[1:], start=1)]
     return [
         SubGoal(_point_in("wiper", near_end(kb, "wiper")),
                 tolerance=0.005, done=holding("wiper"), patience=PATIENCE,
                 label="reach wiper"),
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.15], latch=True, tolerance=0.02, dwell=0.1,
                 label="lift"),
-        SubGoal(blade(kb, "wiper", _point_in("window", left + 0.15 * toward_robot)), tolerance=0.02,
+        SubGoal(blade(kb, "wiper", _point_in("window", path[0] + 0.15 * toward_robot)), tolerance=0.02,
                 dwell=0.1, label="approach"),
-        SubGoal(blade(kb, "wiper", _point_in("window", left + into)), tolerance=0.03, dwell=0.2,
+        SubGoal(blade(kb, "wiper", _point_in("window", path[0])), tolerance=0.03, dwell=0.2,
                 timeout=15.0, label="touch"),
-        SubGoal(blade(kb, "wiper", _point_in("window", right + into)), tolerance=0.03, dwell=0.1,
-                timeout=15.0, label="stroke 1"),
-        SubGoal(blade(kb, "wiper", _point_in("window", left + into)), tolerance=0.03, dwell=0.1,
-                timeout=15.0, label="stroke 2"),
-        SubGoal(blade(kb, "wiper", _point_in("window", left + 0.20 * toward_robot)), tolerance=0.02,
+        *strokes,
+        SubGoal(blade(kb, "wiper", _point_in("window", path[-1] + 0.20 * toward_robot)), tolerance=0.02,
                 dwell=0.1, label="leave"),
         SubGoal(carried_to("wiper", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
                 label="carry back"),
@@ -425,7 +436,7 @@ TASKS: dict[str, Task] = {
                        _pick_place_goals, _pick_place_done),
     "pour": Task("pour", "pouring", "pick the bottle, pour into the bowl, place the bottle back",
                  _pour_goals, _pour_done),
-    "wipe": Task("wipe", "wiping", "pick the wiper, two strokes across the window, place it back",
+    "wipe": Task("wipe", "wiping", "pick the wiper, wipe the window's glass in strokes, place it back",
                  _wipe_goals, _wipe_done),
     "drawer": Task("drawer", "drawer", "grasp the drawer handle, open the drawer, release it",
                    _drawer_goals, _drawer_done),

@@ -22,6 +22,7 @@ hand to a way of holding the bottle, the wiper or the handle, and the object's g
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from typing import Any
@@ -35,7 +36,7 @@ from care_kb.control.tasks import (
     poured_enough,
     seen_stream,
     steady_pour,
-    wipe_stroke,
+    wipe_path,
 )
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import SubGoal
@@ -203,12 +204,12 @@ def pour_goals(kb: KnowledgeBase) -> list[DirectGoal]:
 
 
 def wipe_goals(kb: KnowledgeBase) -> list[DirectGoal]:
-    """Pick the wiper, turn it flat against the glass, two strokes on it, put it back."""
+    """Pick the wiper, turn it flat against the glass, wipe it in strokes, put it back."""
     goals, _ = _pick(kb, "wiper")
     home = kb.pose("wiper")
     window = kb.pose("window")
     blade = far_end(kb, "wiper")
-    left, right, toward_robot = wipe_stroke(kb, window)
+    path, toward_robot = wipe_path(kb, window)
     flat = window[:3, :3]  # the wiper's edge (its +x end) square to the glass
 
     def edge_at(point: Array) -> Array:
@@ -225,11 +226,13 @@ def wipe_goals(kb: KnowledgeBase) -> list[DirectGoal]:
                    for i, f in ((1, 1 / 3), (2, 2 / 3))]
         return [*between, on_glass(end, label)]
 
+    strokes = [g for i, (start, end) in enumerate(itertools.pairwise(path), start=1)
+               for g in stroke(start, end, f"stroke {i}")]
     goals += [
-        _g(_object_to("wiper", edge_at(left + 0.15 * toward_robot)), "approach, turn flat", True,
+        _g(_object_to("wiper", edge_at(path[0] + 0.15 * toward_robot)), "approach, turn flat", True,
            tolerance=0.02, dwell=0.1),
-        on_glass(left, "touch"), *stroke(left, right, "stroke 1"), *stroke(right, left, "stroke 2"),
-        _g(_object_to("wiper", edge_at(left + 0.20 * toward_robot)), "leave", True,
+        on_glass(path[0], "touch"), *strokes,
+        _g(_object_to("wiper", edge_at(path[-1] + 0.20 * toward_robot)), "leave", True,
            tolerance=0.02, dwell=0.1),
     ]
     return goals + _put_down("wiper", home)

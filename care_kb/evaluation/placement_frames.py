@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from care_kb.control.tasks import pick_place_spot as task_spot
-from care_kb.control.tasks import wipe_stroke
+from care_kb.control.tasks import wipe_path
 from care_kb.geometry import invert, make_pose, pour_axis, rot_z, rotate_about_line, symmetric_grasp
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.kb.placement import pose_at
@@ -67,13 +67,13 @@ def pouring_frames(kb: KnowledgeBase, bottle: Array, bowl: Array, base: Array
 
 # ---------------------------------------------------------------------------- wiping
 def wiping_frames(kb: KnowledgeBase, wiper: Array, window: Array, aligned: bool) -> list[Array]:
-    """The hand's path for the wipe task (pick, two strokes, put back): with ``aligned`` the
+    """The hand's path for the wipe task (pick, the strokes over the glass, put back): with ``aligned`` the
     wiper is turned so that its edge lies flat on the glass (what a direct-mode operator must
     do), otherwise it keeps the heading it was picked with (shared mode, rotations off)."""
     grasp_rel = kb.grasps("wiper")[0].frame
     tool = kb.relative_pose("wiper", CARE.toolframe)
     assert tool is not None
-    left, right, toward_robot = wipe_stroke(kb, window)
+    path, toward_robot = wipe_path(kb, window)
     R = window[:3, :3] if aligned else wiper[:3, :3]
 
     def hand_with_edge_at(point: Array) -> Array:
@@ -82,9 +82,8 @@ def wiping_frames(kb: KnowledgeBase, wiper: Array, window: Array, aligned: bool)
 
     grasp = wiper @ grasp_rel
     return [lifted(grasp, 0.10), grasp, lifted(grasp, 0.15),
-            hand_with_edge_at(left + 0.15 * toward_robot), hand_with_edge_at(left),
-            hand_with_edge_at(right), hand_with_edge_at(left),
-            hand_with_edge_at(left + 0.20 * toward_robot), lifted(grasp, 0.10), grasp]
+            hand_with_edge_at(path[0] + 0.15 * toward_robot), *(hand_with_edge_at(p) for p in path),
+            hand_with_edge_at(path[-1] + 0.20 * toward_robot), lifted(grasp, 0.10), grasp]
 
 
 # ---------------------------------------------------------------------------- drawer

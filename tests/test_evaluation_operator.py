@@ -284,7 +284,7 @@ def test_the_summary_and_the_report_keep_every_family_apart() -> None:
                          operators=load_operators("careful,bci"))
     text = markdown(config, results, rows, [], 1.0)
     careful, bci = text.index("### Operator: careful"), text.index("### Operator: bci")
-    assert "3/3 (100 %)" in text[careful:bci] and "1/3 (33 %)" in text[bci:]
-    assert "| careful | drawer | shared | facing | 3/3 |" in text
-    assert "| bci | drawer | shared | facing | 1/3 |" in text
+    assert "3/3 (100 %; 44–100 %)" in text[careful:bci] and "1/3 (33 %; 6–79 %)" in text[bci:]
+    assert "| careful | drawer | shared | facing | 3/3 (100 %; 44–100 %) |" in text
+    assert "| bci | drawer | shared | facing | 1/3 (33 %; 6–79 %) |" in text
     assert "bci (operators/bci.toml); ranges drawn per trial from the trial seed: update_rate 20–50" in text

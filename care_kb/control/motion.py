@@ -67,6 +67,8 @@ into something (:meth:`MotionControl._escape`)."""
 ESCAPE_STEP = 0.002
 """m per step the fastest of those links is moved outward by the swing (0.2 m/s at 100 Hz:
 the hand's own speed limit)."""
+ESCAPE_PROGRESS = 0.5
+"""The fraction of the step's hand motion a swing must keep to be taken instead of a hold."""
 ESCAPE_DAMPING = 1e-4
 """λ² of the hand Jacobian's damped pseudo-inverse in the null-space projector."""
 
@@ -232,7 +234,7 @@ class MotionControl:
         self.sim.set_joint_targets(step.q)
         contacts = self._contacts_now(step, ee_new, dt)
         pressed = [] if braking else self._pressing(contacts)
-        escape = self._escape(step, dt) if pressed else None
+        escape = self._escape(step, ee_new, dt) if pressed else None
         if escape is not None:  # the elbow swung clear, the hand where it was going
             step, ee_new, contacts = escape
             events.append({"kind": "contact_escape", "t": self.t, "objects": pressed})
@@ -257,12 +259,14 @@ class MotionControl:
         self.qd = step.velocity
         self.ee = ee_new
 
-    def _escape(self, step: JointStep, dt: float) -> tuple[JointStep, Array, Contacts] | None:
+    def _escape(self, step: JointStep, wanted: Array, dt: float) -> tuple[JointStep, Array, Contacts] | None:
         """``step`` with the arm's links swung clear of what they press into, in the null space
         of the hand's Jacobian (a 7-DoF arm's elbow swivel: Maciejewski & Klein's obstacle
         avoidance, 1985) — the hand goes on to where it was going. None when no arm link is
-        in the way (the hand itself, or the held object, pressed) or the swing would still
-        press deeper: then the caller holds.
+        in the way (the hand itself, or the held object, pressed), when the swing would still
+        press deeper, or when it would not take the hand at least :data:`ESCAPE_PROGRESS` of
+        the way ``step`` takes it to ``wanted`` (a swing that only creeps on is no way past):
+        then the caller holds.
 
         Each link contact's point ``p`` on link ``l`` moves with ``J_p = J_v − [p − o_l]× J_ω``;
         the joint motion ``N·Σ w·J_pᵀ·n`` (``N = I − J⁺J``, ``n`` away from the object, ``w``
@@ -288,6 +292,9 @@ class MotionControl:
         swung = limit_joint_step(self.q, self.qd, np.clip(target, self.kin.robot.lower, self.kin.robot.upper),
                                  dt, self.joint_limits, accept=self._hand_speed_ok(dt))
         ee_new = self._fk(swung.q)
+        asked = wanted[:3, 3] - self.ee[:3, 3]
+        if float((ee_new[:3, 3] - self.ee[:3, 3]) @ asked) < ESCAPE_PROGRESS * float(asked @ asked):
+            return None
         self.sim.set_joint_targets(swung.q)
         contacts = self._contacts_now(swung, ee_new, dt)
         if self._pressing(contacts):

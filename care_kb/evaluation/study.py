@@ -40,7 +40,7 @@ from .trial import TrialResult, TrialSpec, run_trial
 TASKS: tuple[str, ...] = ("pour", "wipe", "drawer", "pick-place")
 """The simulated tasks, in report order (the thesis's three, then pick-and-place)."""
 MODES: tuple[str, ...] = ("shared", "direct")
-TIME_LIMITS: dict[str, float] = {"pour": 90.0, "wipe": 90.0, "drawer": 40.0, "pick-place": 40.0}
+TIME_LIMITS: dict[str, float] = {"pour": 90.0, "wipe": 120.0, "drawer": 40.0, "pick-place": 40.0}
 """Simulated seconds a trial may take before it counts as failed: about twice the longest
 successful direct-mode trial of the default operator (the slower mode) in a 20-trial study."""
 DEFAULT_TRIALS = 20

@@ -89,8 +89,10 @@ or far apart, either in front, its direction up to 60° off the line of sight.""
 
 WIDE_WIPING: dict[str, Any] = {
     "scene": "wiping",
-    "variants": ("wide-window-ccw-0-45", "wide-window-ccw-45-90", "wide-window-cw-0-45",
-                 "wide-window-cw-45-90"),
+    # The 45-90° bands are defined below but not drawn: no placement of seed 1 in 4000 draws
+    # keeps the pane-wiping path (tasks.wipe_path: four columns, 20-80 % of the glass's height)
+    # within the arm's reach at every corner.
+    "variants": ("wide-window-ccw-0-45", "wide-window-cw-0-45"),
     "window_x": (0.35, 1.15),     # the table (x 0.35-1.15, y -0.40-0.40), cut to where each
     "window_y": (-0.40, 0.40),    # object's footprint, turned as drawn, fits 4 cm from its edges
     "wiper_x": (0.35, 1.15),
@@ -103,8 +105,9 @@ WIDE_WIPING: dict[str, Any] = {
     "wide-window-cw-0-45": {"window_yaw_deg": (0.0, 45.0)},
     "wide-window-cw-45-90": {"window_yaw_deg": (45.0, 90.0)},
 }
-"""Wide wiping: the window turned up to 90° either way (in two bands, so that each is reported
-on its own), the wiper anywhere on the table turned up to 90° either way."""
+"""Wide wiping: the window turned up to 45° either way, the wiper anywhere on the table turned
+up to 90° either way. The 45–90° bands (reported on their own when drawn) are out of the arm's
+reach for the whole pane-wiping path and are not in the set."""
 
 WIDE_DRAWER: dict[str, Any] = {
     "scene": "drawer",

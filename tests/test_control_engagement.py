@@ -78,7 +78,7 @@ def test_the_reach_watch_yields_only_after_its_time_and_forgets_on_success():
     steps = [watch.failed(i * DT) for i in range(40)]
     first = steps.index(True)
     assert abs(first * DT - OUT_OF_REACH_AFTER) <= DT + 1e-9
-    watch.reached()
+    watch.clear()
     assert not watch.failed(1.0)
 
 

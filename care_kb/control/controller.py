@@ -147,7 +147,7 @@ class Controller(MotionControl):
                 if result.phase > 0 and self._out_of_reach(target, events) and self.active is None:
                     result = None  # yielded and cancelled: nothing of it runs this step
             elif result is not None and result.phase > 0:
-                self.engagement.reach.reached()
+                self.engagement.reach.clear()
             if autonomous:
                 self._bound_autonomous(events)
         t4, c4 = clock(), cpu()

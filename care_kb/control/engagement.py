@@ -368,6 +368,7 @@ class ReachWatch:
         self._since: float | None = None
 
     def clear(self) -> None:
+        """The frame was reached (or the activity ended): the watch starts afresh."""
         self._since = None
 
     def failed(self, t: float) -> bool:
@@ -376,6 +377,3 @@ class ReachWatch:
         if self._since is None:
             self._since = t
         return t - self._since >= OUT_OF_REACH_AFTER
-
-    def reached(self) -> None:
-        self._since = None

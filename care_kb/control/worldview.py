@@ -41,6 +41,7 @@ class SimWorldView:
         self.sim = sim
         self._poses: dict[str, Array] | None = None
         self._frames: dict[str, Array] | None = None
+        self._gaps: dict[tuple[str, str], float | None] | None = None
 
     @contextmanager
     def step_cache(self, ee: Array | None = None) -> Iterator[None]:
@@ -49,13 +50,13 @@ class SimWorldView:
         Invalidation: the cache lives only inside the block, so the caller must not move the
         simulator (arm targets, physics, bind/release, object poses) inside it.
         """
-        self._poses, self._frames = {}, {}
+        self._poses, self._frames, self._gaps = {}, {}, {}
         if ee is not None:
             self._frames["ee"] = np.array(ee, dtype=float)
         try:
             yield
         finally:
-            self._poses = self._frames = None
+            self._poses = self._frames = self._gaps = None
 
     def pose(self, name: str) -> Array:
         cache = self._poses
@@ -86,8 +87,14 @@ class SimWorldView:
     def gap(self, a: str, b: str) -> float | None:
         """The clearance (m) between two objects' collision shapes (≤ 0: touching); None when
         one of them is not simulated."""
+        cache = self._gaps
+        if cache is not None and (a, b) in cache:
+            return cache[(a, b)]  # the put-down's rest_on and its release test ask alike
         objects = self.sim.objects
-        return self.sim.gap(a, b) if a in objects and b in objects else None
+        gap = self.sim.gap(a, b) if a in objects and b in objects else None
+        if cache is not None:
+            cache[(a, b)] = gap
+        return gap
 
     def liquid(self, name: str) -> LiquidReading | None:
         """The simulator's liquid in ``name`` (None: not a container of the liquid model)."""

@@ -1,6 +1,6 @@
 """Per-step latency of the shared-autonomy pipeline, in the pouring scene, at each phase.
 
-    python benchmarks/step.py [--quick] --json
+    python benchmarks/step.py [--quick] [--unpaced] --json
 
 The scripted operator performs the pouring task (pick, pour, place) in shared mode; every
 step's stage times are grouped by the activity phase active at that step. ``pipeline`` is the
@@ -13,6 +13,11 @@ time, which preemption on a shared machine does not inflate (each row carries th
 average). The steps in which an activity completes — three per pour, each paying a validated
 KB transaction (PDDL effects, SHACL check, change events) — are the case ``completion``, not
 counted in their phase's case; ``all`` has every step.
+
+The loop is paced to the wall clock at 100 Hz, as a person's device drives it: the KB's
+transactions run beside it (:mod:`care_kb.kb.commits`), in the time the loop sleeps. With
+``--unpaced`` it runs as fast as it can, as a study does; then a step whose commit falls due
+before the worker has finished waits for it, and those waits are in the figures.
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
-def measure(mode: str, seconds: float, seed: int) -> dict[str, dict[str, list[float]]]:
+def measure(mode: str, seconds: float, seed: int, paced: bool = True) -> dict[str, dict[str, list[float]]]:
     the_task = task("pour")
     groups: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     with Session.from_scene("pouring", mode=mode, seed=seed) as session:
@@ -53,7 +58,7 @@ def measure(mode: str, seconds: float, seed: int) -> dict[str, dict[str, list[fl
                 groups[key][stage].append(value * 1000.0)
                 groups["all"][stage].append(value * 1000.0)
 
-        run(session, the_task, operator, seconds=seconds, on_step=record)
+        run(session, the_task, operator, seconds=seconds, on_step=record, paced=paced)
     return groups
 
 
@@ -62,10 +67,11 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="a 15 s run instead of the whole task")
     parser.add_argument("--json", action="store_true", help="one JSON object per line and case")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--unpaced", action="store_true", help="as fast as possible, not at 100 Hz")
     args = parser.parse_args()
     seconds = 15.0 if args.quick else 60.0
-    shared = measure("shared", seconds, args.seed)
-    direct = measure("direct", seconds, args.seed)["all"]
+    shared = measure("shared", seconds, args.seed, paced=not args.unpaced)
+    direct = measure("direct", seconds, args.seed, paced=not args.unpaced)["all"]
     base_median = statistics.median(direct["pipeline"])
     base_cpu = statistics.median(direct["pipeline_cpu"])
     load = [round(x, 2) for x in os.getloadavg()]
@@ -74,11 +80,13 @@ def main() -> None:
         for stage in STAGES:
             row[f"{stage}_median_ms"] = round(statistics.median(stages[stage]), 4)
             row[f"{stage}_p99_ms"] = round(_percentile(stages[stage], 0.99), 4)
+            row[f"{stage}_max_ms"] = round(max(stages[stage]), 4)
         row["median_ms"] = row["pipeline_median_ms"]
         row["p99_ms"] = row["pipeline_p99_ms"]
         row["baseline"] = "direct_mode_pipeline"
         row["baseline_median_ms"] = round(base_median, 4)
         row["baseline_cpu_median_ms"] = round(base_cpu, 4)
+        row["paced_hz"] = None if args.unpaced else 100
         row["loadavg"] = load
         print(json.dumps(row) if args.json else row)
 

@@ -14,6 +14,7 @@ user's grip command, and the matching PDDL effects keep the KB in step.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -34,14 +35,19 @@ from care_kb.geometry import apply_twist
 from care_kb.inference import Belief, Candidate, IntentionEngine, Motion, PosteriorParams
 from care_kb.inference.posterior import IntentionPosterior
 from care_kb.kb import KnowledgeBase
+from care_kb.kb.commits import BackgroundCommits, Outcome, Prepared, describe
 from care_kb.robot import Kinematics
 from care_kb.sim.executor import Executor
-from care_kb.symbolic import apply_effects
+from care_kb.symbolic import GroundAction, apply_effects
 
 Array = np.ndarray
 
 READ_BACK_PERIOD = 0.1
 """Seconds of simulated time between writes of the simulator's poses into the KB."""
+COMMIT_LATENCY = 0.05
+"""Simulated seconds from handing a KB transaction to the writer beside the loop to its commit
+(:mod:`care_kb.kb.commits`): at 100–500 Hz, 5–25 periods for a ~10 ms validation, so a
+real-time loop never waits for it; a person does not see 50 ms of the KB's lag."""
 MAX_JOINT_STEP = 0.05
 """The settle loop of :mod:`care_kb.evaluation.reach` moves each joint at most this far (rad)
 a step; the controller's own bound is the URDF's joint limits (:mod:`care_kb.robot.limits`)."""
@@ -74,7 +80,7 @@ class Controller(MotionControl):
         self.limits = limits or SafetyLimits()
         self.command_filter = SafetyFilter(self.limits)
         self._init_motion(kb, sim, kinematics)
-        kb.prepare_validation()  # a completed activity's KB transaction is checked mid-run
+        self.commits = BackgroundCommits(kb, latency=COMMIT_LATENCY)
         self.view = SimWorldView(sim)
         self.ranking = CandidateCache(engine)
         self.context = ActivityContext(self.view, kb)
@@ -159,9 +165,7 @@ class Controller(MotionControl):
         t5, c5 = clock(), cpu()
         if result is not None:
             self._finish(result, events)
-        if self.t - self._last_read_back >= READ_BACK_PERIOD:
-            self.sim.read_back()
-            self._last_read_back = self.t
+        self._write_kb(events)
         t6, c6 = clock(), cpu()
         self.timings = {"inference": t2 - t1, "constraints": t3 - t2, "safety_ik": t4 - t3,
                         "physics": t5 - t4, "kb": t6 - t5, "pipeline": (t4 - t0) + (t6 - t5),
@@ -174,6 +178,8 @@ class Controller(MotionControl):
         reference point changed), and the one the assistance serves
         (:meth:`~care_kb.control.engagement.Engagement.choose`)."""
         candidates = self.ranking.candidates(self.ee[:3, 3])
+        if self.commits.pending("effects"):
+            return candidates  # a completion's facts are not in the KB yet: engage nothing
         held = self.sim.bound
         motion = Motion(self.ee, commanded, held, self.view.pose(held) if held is not None else None)
         self.engagement.choose(candidates, motion, self.ee, self.t, dt, events)
@@ -229,12 +235,7 @@ class Controller(MotionControl):
         assert self.active is not None
         action = self.active.action
         if result.done:
-            # the effects the world shows (on, filled, empty) come from the read-back, in the
-            # same transaction: a pour that poured nothing leaves the bowl empty
-            with self.kb.transaction():
-                apply_effects(self.kb, action, skip_observed=True)
-                self.sim.read_back()
-            self._last_read_back = self.t
+            self.commits.submit("effects", self._world_job(action))
             self.completed.append(str(action))
             events.append({"kind": "activity_done", "t": self.t, "action": str(action)})
             self.engagement.completed(self.ee)
@@ -242,11 +243,57 @@ class Controller(MotionControl):
             events.append({"kind": "activity_cancelled", "t": self.t, "action": str(action)})
             self.engagement.cancelled(action, self.t)
 
+    # ----------------------------------------------------------------------- KB
+    def _write_kb(self, events: list[dict[str, Any]]) -> None:
+        """Hand the read-back to the writer beside the loop every :data:`READ_BACK_PERIOD`, and
+        take in what it committed: the simulator learns which observed facts are in the KB; a
+        refused transaction is a ``kb_rejected`` event."""
+        if self.t - self._last_read_back >= READ_BACK_PERIOD and not self.commits.pending("read_back"):
+            self.commits.submit("read_back", self._world_job(None))
+            self._last_read_back = self.t
+        for outcome in self.commits.pump(self.t):
+            self._took(outcome, events)
+
+    def _took(self, outcome: Outcome, events: list[dict[str, Any]]) -> None:
+        if outcome.committed:
+            self.sim.committed(outcome.tag)
+        else:
+            events.append({"t": self.t, **describe(outcome)})
+
+    def _world_job(self, action: GroundAction | None) -> Callable[[], Prepared]:
+        """What the world shows when the job is dispatched (observed on the loop), with the
+        action's PDDL effects: the effects the world shows (on, filled, empty) come from the
+        observation, so a pour that poured nothing leaves the bowl empty."""
+        def prepare() -> Prepared:
+            update = self.sim.observe()
+
+            def job(kb: KnowledgeBase) -> None:
+                if action is not None:
+                    apply_effects(kb, action, skip_observed=True)
+                update.write(kb)
+            return job, action is not None or update.facts, update
+        return prepare
+
+    def flush(self, events: list[dict[str, Any]] | None = None) -> None:
+        """Commit every pending KB transaction now (a caller about to read the KB, closing)."""
+        self.commits.flush()
+        for outcome in self.commits.pump(self.t):
+            self._took(outcome, [] if events is None else events)
+
+    def close(self) -> None:
+        self.flush()
+        self.commits.close()
+
     # -------------------------------------------------------------- direct mode
     def _direct_grip(self, grip: bool, events: list[dict[str, Any]]) -> None:
-        """The baseline's grasp button (:mod:`care_kb.control.direct`)."""
-        action = direct_grip(self.kb, self.sim, self.engine, self.ee, grip)
-        if action is not None:
+        """The baseline's grasp button (:mod:`care_kb.control.direct`); while the last grip's
+        facts are not in the KB yet it waits for them (the button is read again next step)."""
+        if self.commits.pending("effects"):
+            return
+        ground = direct_grip(self.kb, self.sim, self.engine, self.ee, grip)
+        if ground is not None:
+            self.commits.submit("effects", self._world_job(ground))
+            action = str(ground)
             self.completed.append(action)
             events.append({"kind": "activity_done", "t": self.t, "action": action})
 

@@ -1,6 +1,7 @@
 """Direct mode's grip button (the thesis's comparison baseline): the hand closes on the object
-at hand or lets go, and the matching PDDL effects keep the KB in step — no inference, no
-constraints, as a person driving the arm joint by joint through a SpaceMouse would have it."""
+at hand or lets go, and the matching PDDL effects keep the KB in step (the controller writes
+them beside the loop) — no inference, no constraints, as a person driving the arm joint by
+joint through a SpaceMouse would have it."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from care_kb.geometry import symmetric_grasp
 from care_kb.inference import IntentionEngine
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.sim.executor import Executor
-from care_kb.symbolic import apply_effects
+from care_kb.symbolic import GroundAction
 
 Array = np.ndarray
 
@@ -39,32 +40,29 @@ def object_at_hand(kb: KnowledgeBase, sim: Executor, ee: Array) -> str | None:
     return best
 
 
-def apply_matching(kb: KnowledgeBase, sim: Executor, engine: IntentionEngine, ee: Array, name: str,
-                   actions: tuple[str, ...]) -> str | None:
-    """Apply the effects of the nearest feasible action of ``actions`` involving ``name``;
-    the action applied (None: none matched)."""
+def matching_action(engine: IntentionEngine, ee: Array, name: str,
+                    actions: tuple[str, ...]) -> GroundAction | None:
+    """The nearest feasible action of ``actions`` involving ``name`` (None: none matched)."""
     for candidate in engine.candidates(ee=ee[:3, 3]):
         if candidate.action.name in actions and name in candidate.action.args:
-            with kb.transaction():  # what the world shows (on, filled) from the read-back
-                apply_effects(kb, candidate.action, skip_observed=True)
-                sim.read_back()
-            return str(candidate.action)
+            return candidate.action
     return None
 
 
 def direct_grip(kb: KnowledgeBase, sim: Executor, engine: IntentionEngine, ee: Array,
-                grip: bool) -> str | None:
+                grip: bool) -> GroundAction | None:
     """The grip button's state this step: close on the object at hand, or let go of the held
-    one; the action whose effects were applied (None: nothing changed)."""
+    one; the action whose effects the KB is to take (the caller writes them, with what the
+    world then shows; None: nothing to write)."""
     held = sim.bound
     if grip and held is None:
         name = object_at_hand(kb, sim, ee)
         if name is None:
             return None
         sim.bind(name)
-        return apply_matching(kb, sim, engine, ee, name, GRIP_ACTIONS)
+        return matching_action(engine, ee, name, GRIP_ACTIONS)
     if not grip and held is not None:
-        sim.read_back()
+        sim.read_back()  # where it is let go: the place action's preconditions read its pose
         sim.release()
-        return apply_matching(kb, sim, engine, ee, held, LET_GO_ACTIONS)
+        return matching_action(engine, ee, held, LET_GO_ACTIONS)
     return None

@@ -172,6 +172,7 @@ def run(session: Session, task: Task, device: InputDevice, *, seconds: float = 1
             if success or finished:
                 break
     finally:
+        session.flush()  # what the run did is in the KB for whoever reads it next
         if writer is not None:
             writer.close()
     return RunSummary(task.name, session.name, session.mode, success, session.t, path, effort,

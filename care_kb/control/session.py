@@ -146,7 +146,13 @@ class Session:
         holds, a ``rejected_command`` event says why); a bad ``dt`` is a :class:`UserError`."""
         return self.controller.step(twist, check_dt(dt), grip)
 
+    def flush(self) -> None:
+        """Commit the KB transactions still beside the loop (:mod:`care_kb.kb.commits`): the
+        KB then says what the last step did (a completed activity's effects, the read-back)."""
+        self.controller.flush()
+
     def close(self) -> None:
+        self.controller.close()
         self.engine.close()
         self.sim.close()
 

@@ -50,6 +50,7 @@ class KnowledgeBase(ObjectAccess):
                 self.graph.add(triple)
         self.source = source
         self._subscribers: list[Subscriber] = []
+        self._barrier: Callable[[], None] | None = None
         self._depth = 0
         self._validator = Validator()
         self._prepared: dict[str, Any] = {}
@@ -121,6 +122,11 @@ class KnowledgeBase(ObjectAccess):
     def unsubscribe(self, subscriber: Subscriber) -> None:
         self._subscribers.remove(subscriber)
 
+    def set_barrier(self, barrier: Callable[[], None] | None) -> None:
+        """Call ``barrier`` before every outermost transaction starts: a writer beside the
+        loop (:mod:`care_kb.kb.commits`) lets what it has in flight commit first."""
+        self._barrier = barrier
+
     # ------------------------------------------------------------------ transactions
     @contextlib.contextmanager
     def transaction(
@@ -143,6 +149,8 @@ class KnowledgeBase(ObjectAccess):
             finally:
                 self._depth -= 1
             return
+        if self._barrier is not None:
+            self._barrier()
         self._store.log = []
         self._depth = 1
         try:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 
@@ -33,6 +34,7 @@ import numpy.typing as npt
 
 from care_kb.geometry import rotation_angle
 from care_kb.kb import KnowledgeBase
+from care_kb.kb.events import Triple
 from care_kb.robot.kinematics import finger_positions
 from care_kb.robot.model import RobotModel
 from care_kb.sim._bullet import p
@@ -322,6 +324,17 @@ class Executor:
         tipped over, volumes, fills and spills), into the KB as one transaction — validated
         when facts changed; the names of the objects whose pose was written."""
         kb = self.kb if kb is None else kb
+        update = self.observe(kb)
+        if update:
+            update.write(kb)
+            if update.facts and kb is self.kb:
+                self.facts.committed()
+        return [name for name, _ in update.poses]
+
+    def observe(self, kb: KnowledgeBase | None = None) -> WorldUpdate:
+        """What :meth:`read_back` would write, without writing it: for a writer beside the
+        control loop (:mod:`care_kb.kb.commits`), which calls :meth:`committed` once it is in."""
+        kb = self.kb if kb is None else kb
         poses = self.poses()
         changed: list[tuple[str, Array]] = []
         for name, T in poses.items():
@@ -331,17 +344,13 @@ class Executor:
                 changed.append((name, T))
         add, remove = (self.facts.changes(poses) if kb is self.kb
                        else observed_changes(kb, self, self.liquids, poses))
-        if changed or add or remove:
-            with kb.transaction(validate=bool(add or remove)) as graph:
-                if changed:
-                    kb.set_poses(changed)
-                for t in remove:
-                    graph.remove(t)
-                for t in add:
-                    graph.add(t)
-            if (add or remove) and kb is self.kb:
-                self.facts.committed()
-        return [name for name, _ in changed]
+        return WorldUpdate(tuple(changed), tuple(add), tuple(remove))
+
+    def committed(self, update: WorldUpdate) -> None:
+        """An :meth:`observe`'s update is in the KB (a refused one leaves the next read-back
+        to compare with the KB again)."""
+        if update.facts:
+            self.facts.committed()
 
     # -- pictures ------------------------------------------------------------------------------
     def camera(self) -> Camera:
@@ -355,6 +364,34 @@ class Executor:
                  camera: Camera | None = None) -> Path:
         """Write a PNG of the scene from the user's seat (or ``camera``); its path."""
         return write_png(path, self.render(width, height, camera))
+
+
+@dataclass(frozen=True)
+class WorldUpdate:
+    """What the world shows that the KB does not say yet: poses of the objects that moved, and
+    observed facts to add and remove (computed against the KB as it was when observed)."""
+
+    poses: tuple[tuple[str, Array], ...] = ()
+    add: tuple[Triple, ...] = ()
+    remove: tuple[Triple, ...] = ()
+
+    @property
+    def facts(self) -> bool:
+        """Whether facts change (then the transaction is validated; poses alone are not)."""
+        return bool(self.add or self.remove)
+
+    def __bool__(self) -> bool:
+        return bool(self.poses) or self.facts
+
+    def write(self, kb: KnowledgeBase) -> None:
+        """Into ``kb`` as one transaction (joining one already open)."""
+        with kb.transaction(validate=self.facts) as graph:
+            if self.poses:
+                kb.set_poses(self.poses)
+            for t in self.remove:
+                graph.remove(t)
+            for t in self.add:
+                graph.add(t)
 
 
 def _axis_aligned(inertial: Array) -> bool:

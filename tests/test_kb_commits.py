@@ -4,6 +4,7 @@ on time, in order, never half-applied; and the controller that uses it."""
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -57,6 +58,24 @@ def test_a_job_commits_at_its_due_time_and_not_before(kb: KnowledgeBase) -> None
     assert (WORLD.cup_empty, CARE.filled, WORLD.water) in outcome.change.added
     assert not commits.pending()
     commits.close()
+
+
+def test_a_slow_worker_delays_no_commit_and_a_fast_one_advances_none(kb: KnowledgeBase) -> None:
+    """Commits fall at the same simulated times whatever the worker's speed (reproducible runs)."""
+    def slow(k: KnowledgeBase) -> None:
+        time.sleep(0.2)
+        fill_cup(k)
+
+    for job in (slow, fill_cup):
+        fresh = KnowledgeBase.from_scene("two_cups")
+        commits = BackgroundCommits(fresh, latency=0.05)
+        commits.submit("effects", lambda job=job: prepared(job))
+        commits.pump(0.0)
+        time.sleep(0.01)  # the fast job is done by now, the slow one is not
+        assert commits.pump(0.04) == [] and fresh.value("cup_empty", CARE.empty) is True
+        (outcome,) = commits.pump(0.05)  # the slow one is waited for here
+        assert outcome.committed and fresh.value("cup_empty", CARE.empty) is False
+        commits.close()
 
 
 def test_the_change_committed_is_the_one_a_direct_transaction_makes(kb: KnowledgeBase) -> None:

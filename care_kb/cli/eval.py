@@ -7,10 +7,15 @@
     care-kb eval --operator careful,bci,tremor     # every trial once per family
     care-kb eval --operator noisy.toml             # another operator model (TOML)
     care-kb eval --placements wide --seed 1000     # the wide placements, a held-out seed
+    care-kb eval --resume /tmp/study               # an interrupted study: the trials it lacks
+    care-kb report /tmp/study                      # the report again, from the journal alone
 
-Every argument is checked before a trial runs; nothing is written until the study is done.
-Progress goes to stderr, one line per trial; with ``--json`` the last line on stdout is the
-summary object. See docs/evaluation.md.
+Every argument is checked before a trial runs. Each trial's result is journalled in
+``DIR/trials.jsonl`` as it ends (``DIR/study.json`` holds the study's options;
+:mod:`care_kb.evaluation.journal`); report.md, the figures and results.json are written when
+the study is done. Progress goes to stderr, one line per trial with the running success count
+and the time to go; with ``--json`` the last line on stdout is the summary object. See
+docs/evaluation.md.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import argparse
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +77,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--quick",
         action="store_true",
         help="a short study: 1 trial each, 45 s limit (2 short tasks unless named)",
+    )
+    parser.add_argument(
+        "--resume", metavar="DIR", default=None,
+        help="go on with the study journalled in DIR (its study.json and trials.jsonl): only the "
+        "trials missing there run; its options are the study's own (only --workers and --json apply)",
     )
     add_json(parser)
     parser.set_defaults(func=cmd_eval)
@@ -130,32 +141,74 @@ def config_from_args(args: argparse.Namespace) -> Any:
     return quick_config(config, tasks_given=args.tasks is not None) if args.quick else config
 
 
+def _resumed(args: argparse.Namespace) -> Any:
+    """The journal ``--resume DIR`` names, with the resumer's ``--workers``; the study's other
+    options are its own: giving one is refused rather than silently ignored."""
+    from care_kb.evaluation.journal import Journal
+    from care_kb.evaluation.study import MODES, default_workers
+
+    defaults = {"tasks": None, "modes": ",".join(MODES), "trials": "20", "seed": "0",
+                "placements": "standard", "operator": None, "out": "eval", "quick": False}
+    given = [f"--{k}" for k, default in defaults.items() if getattr(args, k) != default]
+    if given:
+        raise UserError(f"--resume {args.resume}: the study's options come from its study.json; "
+                        f"drop {', '.join(given)} (only --workers and --json apply)")
+    journal = Journal.resume(Path(args.resume))
+    workers = default_workers() if args.workers is None else _int(args.workers, "workers", 1, 64)
+    journal.config = replace(journal.config, workers=workers)
+    return journal
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
+    from care_kb.evaluation.journal import Journal
     from care_kb.evaluation.metrics import summarize
     from care_kb.evaluation.protocol import seed_set
     from care_kb.evaluation.report import table1, write_report
-    from care_kb.evaluation.study import run_extras, run_study
+    from care_kb.evaluation.study import run_extras, run_study, trial_specs
 
-    config = config_from_args(args)
-    out = _out_dir(args.out)
+    if args.resume is not None:
+        journal = _resumed(args)
+        config, out = journal.config, journal.out
+    else:
+        config = config_from_args(args)
+        out = _out_dir(args.out)
     if config.extra_studies:  # fail now, not after the simulated trials, if one is missing
         from care_kb.evaluation.study import extra_runner
 
         for name in config.extra_studies:
             extra_runner(name)
 
+    if args.resume is None:
+        journal = Journal.start(out, config)
+    resumed = len(journal.done)
+    succeeded = sum(r.success for r in journal.done.values())
+    started = time.perf_counter()
+
     def progress(result: Any, done: int, total: int) -> None:
+        nonlocal succeeded
+        succeeded += result.success
         verdict = f"success {result.seconds:.1f} s" if result.success else f"failed ({result.seconds:.0f} s)"
+        ran = done - resumed
+        eta = (time.perf_counter() - started) / ran * (total - done)
         print(
             f"[{done}/{total}] {result.operator} {result.task} {result.mode} #{result.index} "
             f"seed {result.seed} "
-            f"({result.variant}): {verdict}, wall {result.wall_seconds:.1f} s",
+            f"({result.variant}): {verdict}, wall {result.wall_seconds:.1f} s; "
+            f"{succeeded}/{done} succeeded, about {_duration(eta)} to go",
             file=sys.stderr,
             flush=True,
         )
 
-    started = time.perf_counter()
-    results = run_study(config, progress=progress)
+    if resumed:
+        print(f"resuming {out}: {resumed} of {len(trial_specs(config))} trials journalled", file=sys.stderr)
+    try:
+        results = run_study(config, progress=progress, record=journal)
+    finally:
+        journal.close()
     extras = run_extras(config)
     wall = time.perf_counter() - started
     summary = summarize(results) + [row for e in extras for row in e.rows]

@@ -29,6 +29,7 @@ GROUPS = (
     "robot",
     "sim",
     "eval",
+    "report",
     "study",
     "teleop",
     "replay",

@@ -85,6 +85,13 @@ class OperatorModel:
         return {"name": self.name, "source": self.source, "params": asdict(self.params),
                 "ranges": {key: [lo, hi] for key, lo, hi in self.ranges}}
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> OperatorModel:
+        """The model :meth:`to_dict` wrote (a study's journal keeps its families so)."""
+        params = OperatorParams(**data["params"])
+        ranges = tuple((str(k), float(lo), float(hi)) for k, (lo, hi) in data["ranges"].items())
+        return cls(params, str(data["source"]), str(data["name"]), ranges)
+
 
 def families() -> list[str]:
     """The names of the shipped operator families."""

@@ -164,17 +164,32 @@ class TrialError(RuntimeError):
 Progress = Callable[[TrialResult, int, int], None]
 
 
-def run_study(config: StudyConfig, progress: Progress | None = None) -> list[TrialResult]:
-    """Run every simulated trial of ``config``; results in (task, mode, index) order."""
+class Record(Protocol):
+    """Where each finished trial goes the moment it ends (:class:`~care_kb.evaluation.journal.Journal`)."""
+
+    def pending(self, key: tuple[str, str, str, int]) -> bool: ...
+    def append(self, result: TrialResult) -> None: ...
+    @property
+    def done(self) -> dict[tuple[str, str, str, int], TrialResult]: ...
+
+
+def run_study(config: StudyConfig, progress: Progress | None = None,
+              record: Record | None = None) -> list[TrialResult]:
+    """Run every simulated trial of ``config``; results in (task, mode, index) order. With a
+    ``record`` (a study's journal), each result goes into it as it ends, and the trials it
+    already holds are not run again (``--resume``)."""
     specs = trial_specs(config)
     order = {spec.key: i for i, spec in enumerate(specs)}
-    queue = sorted(specs, key=lambda s: -EXPECTED_WALL.get(s.task, 1.0) * s.time_limit)
-    results: list[TrialResult] = []
+    todo = [s for s in specs if record is None or record.pending(s.key)]
+    queue = sorted(todo, key=lambda s: -EXPECTED_WALL.get(s.task, 1.0) * s.time_limit)
+    results: list[TrialResult] = [] if record is None else [r for k, r in record.done.items() if k in order]
     errors: list[str] = []
 
     def collect(out: TrialResult | tuple[TrialSpec, str]) -> None:
         if isinstance(out, TrialResult):
             results.append(out)
+            if record is not None:
+                record.append(out)
             if progress is not None:
                 progress(out, len(results), len(specs))
         else:
@@ -182,7 +197,9 @@ def run_study(config: StudyConfig, progress: Progress | None = None) -> list[Tri
             errors.append(f"{spec.task} {spec.mode} trial {spec.index} (seed {spec.seed}):\n{tb}")
 
     workers = max(1, min(config.workers, len(queue)))
-    if workers == 1:
+    if not queue:
+        pass
+    elif workers == 1:
         for spec in queue:
             collect(_run_safely(spec))
     else:

@@ -23,6 +23,7 @@ GROUPS = (
     "classes",
     "query",
     "plan",
+    "recognize",
     "validate",
     "infer",
     "activities",

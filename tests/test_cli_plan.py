@@ -57,8 +57,18 @@ def test_plan_on_the_default_scene(capsys):
     code, out, _ = run(capsys, "plan", "--goal", "(filled bowl water)", "--json")
     assert code == 0
     data = json.loads(out)
-    assert data["world"] == "the built-in 'pouring' scene"
+    assert data["world"] == "built-in scene pouring (read-only)"
     assert data["plan"] == ["(pick bottle desk robot_arm)", "(pour bottle bowl water robot_arm)"]
+
+
+def test_plan_on_a_built_in_scene_by_name_as_every_world_command_takes_it(capsys):
+    code, out, _ = run(capsys, "plan", "--world", "two_cups", "--goal", "(filled cup_empty water)", "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert data["world"] == "built-in scene two_cups (read-only)"
+    assert data["plan"] == ["(pick bottle desk robot_arm)", "(pour bottle cup_empty water robot_arm)"]
+    code, _, err = run(capsys, "apply", "--world", "two_cups", "(pick bottle desk robot_arm)")
+    assert code == 2 and "read-only" in err and "--world PATH" in err
 
 
 def test_plan_without_a_plan_exits_1(capsys, world):

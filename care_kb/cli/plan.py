@@ -11,24 +11,23 @@ writes the world file atomically. Geometric preconditions (``pour-frame-reachabl
 ``handle-reachable``) are treated as holding: the command has no geometric evaluator (the
 intention layer's registry is not wired in), as the planner assumes.
 
-Without ``--world`` the built-in ``pouring`` scene is used read-only: ``plan`` works on it,
-``apply`` refuses (``--dry-run`` only checks, and works on it).
+``--world`` is the shared option (:mod:`care_kb.cli.worldopt`): a world file, or a built-in
+scene's name, read-only; without it the built-in ``pouring`` scene. ``plan`` works on any;
+``apply`` refuses a read-only one (``--dry-run`` only checks, and works on it) and holds the
+file's writer lock from reading it to saving it.
 """
 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import Any
 
 from care_kb.cli.common import add_json, print_json
+from care_kb.cli.worldopt import DEFAULT_SCENE, World, add_world, open_world
 from care_kb.errors import UserError
-from care_kb.kb import KnowledgeBase
 from care_kb.symbolic import planner
 from care_kb.symbolic.facts import apply_effects, facts_of_change, failing_preconditions, object_types, state
 from care_kb.symbolic.problem import parse_action
-
-DEFAULT_SCENE = "pouring"
 
 
 def register(subparsers: Any) -> None:
@@ -38,7 +37,7 @@ def register(subparsers: Any) -> None:
         description="Plan for a PDDL goal with up-pyperplan (optimal A* + LM-cut by default). "
         f"Without --world the built-in {DEFAULT_SCENE!r} scene is used. Exit code 1 when there is no plan.",
     )
-    _add_world(p)
+    add_world(p)
     p.add_argument(
         "--goal",
         required=True,
@@ -61,7 +60,7 @@ def register(subparsers: Any) -> None:
         "as one transaction; the world file is rewritten atomically. Geometric preconditions are "
         "treated as holding.",
     )
-    _add_world(a)
+    add_world(a, writes=True)
     a.add_argument(
         "action", metavar="ACTION", help='a grounded action, e.g. "(pick cup_empty desk robot_arm)"'
     )
@@ -70,61 +69,46 @@ def register(subparsers: Any) -> None:
     a.set_defaults(func=run_apply)
 
 
-def _add_world(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--world",
-        type=Path,
-        metavar="PATH",
-        help=f"a world file (Turtle); default: the built-in {DEFAULT_SCENE!r} scene, read-only",
-    )
-
-
-def _load(world: Path | None) -> KnowledgeBase:
-    return KnowledgeBase.from_scene(DEFAULT_SCENE) if world is None else KnowledgeBase.from_file(world)
-
-
-def _where(world: Path | None) -> str:
-    return f"the built-in {DEFAULT_SCENE!r} scene" if world is None else str(world)
-
-
 def run_plan(args: argparse.Namespace) -> int:
-    kb = _load(args.world)
-    result = planner.plan(kb, args.goal, search=args.search, heuristic=args.heuristic)
+    world = open_world(args)
+    result = planner.plan(world.kb, args.goal, search=args.search, heuristic=args.heuristic)
     if args.json:
-        print_json({"world": _where(args.world), **result.to_json()})
+        print_json({"world": world.label, **result.to_json()})
     else:
         print(result)
     return 0 if result.found else 1
 
 
 def run_apply(args: argparse.Namespace) -> int:
-    if args.world is None and not args.dry_run:
-        raise UserError(
-            f"apply changes the world, and the built-in {DEFAULT_SCENE!r} scene is read-only: pass "
-            f"--world PATH (make one with `care-kb world new PATH --scene {DEFAULT_SCENE}`), "
-            "or --dry-run to only check"
-        )
-    kb = _load(args.world)
+    world = open_world(args, writes=not args.dry_run, command="apply")
+    try:
+        return _apply(args, world)
+    finally:
+        world.close()
+
+
+def _apply(args: argparse.Namespace, world: World) -> int:
+    kb = world.kb
     action = parse_action(args.action, object_types(kb))
     failing = failing_preconditions(action, state(kb))
     if failing:
         raise UserError(
-            f"cannot apply {action} in {_where(args.world)}: precondition(s) do not hold: "
+            f"cannot apply {action} in {world.label}: precondition(s) do not hold: "
             + ", ".join(str(c) for c in failing)
         )
-    report: dict[str, Any] = {"world": _where(args.world), "action": str(action), "applied": False}
+    report: dict[str, Any] = {"world": world.label, "action": str(action), "applied": False}
     if args.dry_run:
         report["preconditions"] = "hold"
         _print_apply(
             args,
             report,
-            f"{action}: all preconditions hold in {_where(args.world)} (dry run: nothing changed)",
+            f"{action}: all preconditions hold in {world.label} (dry run: nothing changed)",
         )
         return 0
     change = apply_effects(kb, action)
     added, removed = facts_of_change(kb, change)
     if change:
-        kb.save(args.world)
+        world.save()
     report.update(
         applied=True,
         added=sorted(str(f) for f in added),
@@ -133,7 +117,7 @@ def run_apply(args: argparse.Namespace) -> int:
         triples_removed=len(change.removed),
     )
     facts = [f"+{f}" for f in report["added"]] + [f"-{f}" for f in report["removed"]]
-    text = f"applied {action} to {args.world}: " + (" ".join(facts) if facts else "no fact changed")
+    text = f"applied {action} to {world.label}: " + (" ".join(facts) if facts else "no fact changed")
     _print_apply(args, report, text)
     return 0
 

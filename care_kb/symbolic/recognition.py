@@ -120,7 +120,6 @@ class Recognizer:
                                    or not sum(priors) > 0):
             raise UserError(f"priors: expected {len(hypotheses)} non-negative numbers, not all zero")
         self.problem = problem
-        problem.environment.credits_stream = None  # the planner's credits, once per search
         self.hypotheses = tuple(hypotheses)
         self.beta = beta
         self.priors = tuple(priors) if priors is not None else (1.0,) * len(hypotheses)
@@ -195,28 +194,42 @@ class Recognizer:
         return self._compiled[observations]
 
     def _optimal_length(self, problem: Any, goals: Sequence[Any], what: str) -> float:
-        from unified_planning.engines import CompilationKind, PlanGenerationResultStatus
-
-        problem = problem.clone()
-        problem.clear_goals()
-        for goal in goals:
-            problem.add_goal(goal)
-        factory = problem.environment.factory
         self.searches += 1
         left = None if self._deadline is None else self._deadline - time.perf_counter()
-        with warnings.catch_warnings(), _time_limit(self.time_limit, left, what):
-            warnings.simplefilter("ignore", UserWarning)
-            if problem.kind.has_negative_conditions():
-                kind = CompilationKind.NEGATIVE_CONDITIONS_REMOVING
-                with factory.Compiler(problem_kind=problem.kind, compilation_kind=kind) as compiler:
-                    problem = compiler.compile(problem, kind).problem
-            with factory.OneshotPlanner(name="pyperplan", params={"search": "astar", "heuristic": "lmcut"}
-                                        ) as planner:
-                result = planner.solve(problem)
-        if result.status in (PlanGenerationResultStatus.SOLVED_SATISFICING,
+        with _time_limit(self.time_limit, left, what):
+            steps = optimal_plan(problem, goals)
+        return math.inf if steps is None else float(len(steps))
+
+
+def optimal_plan(problem: Any, goals: Sequence[Any]) -> list[Observation] | None:
+    """An optimal plan for ``goals`` from ``problem``'s initial state (its own goal ignored), as
+    ground actions; None when none exists (A* with LM-cut is complete and optimal)."""
+    from unified_planning.engines import CompilationKind, PlanGenerationResultStatus
+
+    problem = problem.clone()
+    problem.clear_goals()
+    for goal in goals:
+        problem.add_goal(goal)
+    factory = problem.environment.factory
+    problem.environment.credits_stream = None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        if problem.kind.has_negative_conditions():
+            kind = CompilationKind.NEGATIVE_CONDITIONS_REMOVING
+            with factory.Compiler(problem_kind=problem.kind, compilation_kind=kind) as compiler:
+                compiled = compiler.compile(problem, kind)
+        else:
+            compiled = None
+        with factory.OneshotPlanner(name="pyperplan", params={"search": "astar", "heuristic": "lmcut"}
+                                    ) as planner:
+            result = planner.solve(problem if compiled is None else compiled.problem)
+    if result.status not in (PlanGenerationResultStatus.SOLVED_SATISFICING,
                              PlanGenerationResultStatus.SOLVED_OPTIMALLY):
-            return float(len(result.plan.actions))
-        return math.inf  # A* is complete: no plan exists
+        return None
+    plan = result.plan if compiled is None else result.plan.replace_action_instances(
+        compiled.map_back_action_instance)
+    return [Observation(ai.action.name, tuple(str(p.object().name) for p in ai.actual_parameters))
+            for ai in plan.actions]
 
 
 def compile_observations(problem: Any, observations: Sequence[Observation]) -> tuple[Any, Any]:

@@ -32,6 +32,7 @@ from care_kb.errors import UserError
 from care_kb.evaluation.operator import default_operator, make_operator
 from care_kb.evaluation.outcomes import judge_for
 from care_kb.kb.loading import scene_names
+from care_kb.symbolic.recognition_problems import read_goals
 from care_kb.terminal import status_printer
 
 DEFAULT_SCENE = "pouring"
@@ -61,6 +62,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="address the view listens on (default loopback)")
     parser.add_argument("--view-port", type=int, default=8080, help="port of the view (default 8080)")
     parser.add_argument("--sound", action="store_true", help="cues on engage, phase change and completion")
+    parser.add_argument("--goals", type=Path, metavar="FILE",
+                        help="goal hypotheses, one PDDL goal a line: the status line and the log "
+                        "carry the most probable (goal recognition from the activities completed)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--log", type=Path, help="write one JSON line per step")
     parser.add_argument("--snapshot", type=Path, help="write PNG snapshots (start, end) into DIR")
@@ -166,9 +170,10 @@ def _main(args: argparse.Namespace) -> int:
     headless = not args.gui
     if args.gui and not os.environ.get("DISPLAY"):
         raise UserError("--gui needs a display (DISPLAY is not set); run without --gui for headless")
+    goals = read_goals(args.goals) if args.goals is not None else None
     with ExitStack() as stack:
         session = stack.enter_context(
-            Session.from_scene(scene, mode=args.mode, headless=headless, seed=args.seed))
+            Session.from_scene(scene, mode=args.mode, headless=headless, seed=args.seed, goals=goals))
         device = _device(the_task, session, args, headless)
         stack.callback(device.close)
         simulated = _is_simulated(device)

@@ -28,8 +28,8 @@ def short(action: str, manipulator: str | None) -> str:
 
 def status_fields(report: StepReport, simulated: bool, manipulator: str | None = None) -> list[str]:
     """The line's fields, most important first: who drives, the time, the active activity
-    with its probability and phase (shared mode; what the hand holds in direct mode), then
-    the other probable actions."""
+    with its probability and phase (shared mode; what the hand holds in direct mode), the
+    most probable goal (a session given goal hypotheses), then the other probable actions."""
     fields = []
     if simulated:
         fields.append("simulated person, simulated time")
@@ -45,6 +45,9 @@ def status_fields(report: StepReport, simulated: bool, manipulator: str | None =
         fields.append("no activity")
     if report.out_of_reach:
         fields.append(f"out of reach: {short(report.out_of_reach.split(' phase ')[0], manipulator)} (yours)")
+    if report.goals:
+        top = report.goals[0]
+        fields.append(f"goal {short(top.goal, manipulator)} {top.probability:.2f}")
     if report.posterior:
         others = [f"{short(c.action, manipulator)} {c.probability:.2f}"
                   for c in report.posterior if c.action != report.activity]

@@ -31,6 +31,14 @@ class IntentionReport:
     probability: float
 
 
+@dataclass(frozen=True)
+class GoalReport:
+    """One goal hypothesis and its probability under goal recognition (:mod:`care_kb.control.goals`)."""
+
+    goal: str
+    probability: float
+
+
 @dataclass(frozen=True, eq=False)
 class StepReport:
     """One step: the hand's pose and joints, the active activity, its phase, the candidates.
@@ -42,7 +50,8 @@ class StepReport:
     (:mod:`care_kb.inference.posterior`), ``assistance`` the strength ``α`` (0–1) with which the
     active activity's constraints were blended into the command this step (0: none).
     ``out_of_reach`` names what the assistance yielded because its frame is out of the arm's
-    reach (empty: nothing; :mod:`care_kb.control.engagement`).
+    reach (empty: nothing; :mod:`care_kb.control.engagement`). ``goals``: the most probable goal
+    hypotheses of a session given some (:mod:`care_kb.control.goals`; empty otherwise).
     """
 
     t: float
@@ -61,6 +70,7 @@ class StepReport:
     posterior: tuple[IntentionReport, ...] = ()
     assistance: float = 0.0
     out_of_reach: str = ""
+    goals: tuple[GoalReport, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-serialisable dict (one line of a ``--log`` file)."""
@@ -80,5 +90,6 @@ class StepReport:
             "posterior": [{"action": c.action, "p": round(c.probability, 4)} for c in self.posterior],
             "assistance": round(self.assistance, 4),
             "out_of_reach": self.out_of_reach,
+            "goals": [{"goal": g.goal, "p": round(g.probability, 4)} for g in self.goals],
             "events": list(self.events),
         }

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -17,7 +19,8 @@ import numpy as np
 from rdflib import URIRef
 
 from care_kb.control.controller import Controller
-from care_kb.control.report import StepReport
+from care_kb.control.goals import GoalWatch
+from care_kb.control.report import GoalReport, StepReport
 from care_kb.control.safety import SafetyLimits
 from care_kb.errors import UserError
 from care_kb.inference import GeometricRegistry, IntentionEngine
@@ -29,6 +32,8 @@ from care_kb.sim.executor import Executor
 from care_kb.sim.world_facts import filled_with
 
 MODES = ("shared", "direct")
+TOP_GOALS = 3
+"""How many goal hypotheses a step report carries (most probable first)."""
 START_OFFSET = (0.62, 0.0, 0.40)
 """Where the hand starts, from the arm's base (m, base frame), pointing forward (+x): well
 inside the workspace, clear of the desk, so that every built-in task starts with room to move."""
@@ -86,7 +91,8 @@ class Session:
     """A teleoperation session: a world, its simulation, the controller and the robot."""
 
     def __init__(self, kb: KnowledgeBase, *, mode: str = "shared", headless: bool = True,
-                 seed: int = 0, limits: SafetyLimits | None = None, name: str = "") -> None:
+                 seed: int = 0, limits: SafetyLimits | None = None, name: str = "",
+                 goals: Sequence[str] | None = None) -> None:
         if mode not in MODES:
             raise UserError(f"unknown mode {mode!r}; expected one of: {', '.join(MODES)}")
         manipulators = kb.instances(CARE.Manipulator)
@@ -116,10 +122,13 @@ class Session:
         if limits is None:
             limits = SafetyLimits(workspace=default_workspace(kb, self.manipulator))
         self.controller = Controller(kb, self.sim, self.kinematics, self.engine, mode=mode, limits=limits)
+        self.goals = GoalWatch(kb, goals) if goals else None
+        """Goal recognition over ``goals`` (PDDL), beside the loop (:mod:`care_kb.control.goals`)."""
 
     @classmethod
     def from_scene(cls, name_or_path: str | Path, mode: str = "shared", headless: bool = True,
-                   seed: int = 0, limits: SafetyLimits | None = None) -> Session:
+                   seed: int = 0, limits: SafetyLimits | None = None,
+                   goals: Sequence[str] | None = None) -> Session:
         """A built-in scene by name (``care-kb scenes``) or a world file by path."""
         text = str(name_or_path)
         if text in scene_names():
@@ -129,7 +138,8 @@ class Session:
         else:
             raise UserError(f"unknown scene {text!r}; expected a world file or one of: "
                             f"{', '.join(scene_names())}")
-        return cls(kb, mode=mode, headless=headless, seed=seed, limits=limits, name=Path(text).stem)
+        return cls(kb, mode=mode, headless=headless, seed=seed, limits=limits, name=Path(text).stem,
+                   goals=goals)
 
     @property
     def world(self) -> KnowledgeBase:
@@ -144,7 +154,14 @@ class Session:
         """One control step with a 6-D twist (m/s, rad/s; None = no new command). A twist that
         is not six finite numbers is the safety filter's to reject (a device fault: the arm
         holds, a ``rejected_command`` event says why); a bad ``dt`` is a :class:`UserError`."""
-        return self.controller.step(twist, check_dt(dt), grip)
+        report = self.controller.step(twist, check_dt(dt), grip)
+        if self.goals is None:
+            return report
+        recognition = self.goals.update(self.controller.completed)
+        if recognition is None:
+            return report
+        return replace(report, goals=tuple(GoalReport(g.goal, g.probability)
+                                           for g in recognition.goals[:TOP_GOALS]))
 
     def flush(self) -> None:
         """Commit the KB transactions still beside the loop (:mod:`care_kb.kb.commits`): the
@@ -152,6 +169,8 @@ class Session:
         self.controller.flush()
 
     def close(self) -> None:
+        if self.goals is not None:
+            self.goals.close()
         self.controller.close()
         self.engine.close()
         self.sim.close()

@@ -1,0 +1,152 @@
+"""Goal recognition accuracy by observability, and the time an update takes (issue 20, item 5).
+
+    python benchmarks/recognition.py [--quick] [--seed N] --json
+
+Problems of our own making, in two domains:
+
+- ``blocks``: a blocks world of six blocks in random stacks (seeded), five hypotheses each a
+  random tower of three blocks, one of them true;
+- ``two_cups``: the CARE domain on the built-in ``two_cups`` world (a bottle of water, a cup of
+  juice, an empty cup, an empty cereal bowl), five hypotheses (fill the empty cup; fill it and
+  put the bottle back; fill it and take it; hold the full cup; hold the bowl), each in turn the
+  true one — goals that share their first actions, as a person's do.
+
+The observations are an optimal plan for the true goal (up-pyperplan, A* + LM-cut), of which
+10, 30, 50, 70 and 100 % of the actions are kept (at least one, in their order, drawn at
+random) — the field's observability levels. Per domain and level: how often the true goal is
+among the most probable (``accuracy``), the mean number tied there (``spread``: 1 is a single
+answer; guessing among all five has spread 5 and accuracy 1), and the posterior's mass on the
+true goal. Baseline: the prior (uniform) — accuracy 1 with spread 5, mass 0.2. Time: a cold
+recognition (nothing observed yet: c(G) planned for every hypothesis) and an update (one more
+observation, the costs before it cached: one search per hypothesis), medians in ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from care_kb.kb import KnowledgeBase
+from care_kb.symbolic.recognition import Hypothesis, Observation, Recognizer, optimal_plan
+from care_kb.symbolic.recognition_problems import kb_recognizer
+
+LEVELS = (0.1, 0.3, 0.5, 0.7, 1.0)
+BLOCKS_DOMAIN = Path(__file__).parents[1] / "tests" / "data" / "recognition" / "blocks" / "domain.pddl"
+CUPS_GOALS = ("(filled cup_empty water)", "(and (filled cup_empty water) (on bottle desk))",
+              "(and (filled cup_empty water) (bound cup_empty robot_arm))",
+              "(bound cup_full robot_arm)", "(bound cereal_bowl robot_arm)")
+
+
+@dataclass
+class Case:
+    recognizer: Recognizer
+    true: int
+    plan: list[Observation]
+
+
+def blocks_problem(rng: np.random.Generator, n_blocks: int = 6, n_goals: int = 5
+                   ) -> tuple[Any, list[Hypothesis]]:
+    from unified_planning.io import PDDLReader
+
+    names = [chr(ord("a") + i) for i in range(n_blocks)]
+    order = list(rng.permutation(names))
+    init, stacks = ["(handempty)"], []
+    while order:  # random stacks: each block on the table or on the one before it
+        height = int(rng.integers(1, 4))
+        stacks.append(order[:height])
+        order = order[height:]
+    for stack in stacks:
+        init.append(f"(ontable {stack[0]})")
+        init += [f"(on {top} {below})" for below, top in itertools.pairwise(stack)]
+        init.append(f"(clear {stack[-1]})")
+    text = (f"(define (problem b) (:domain blocks) (:objects {' '.join(names)} - block) "
+            f"(:init {' '.join(init)}) (:goal (and)))")
+    problem = PDDLReader().parse_problem_string(BLOCKS_DOMAIN.read_text(), text)
+    on = problem.fluent("on")
+    goals: list[Hypothesis] = []
+    seen: set[tuple[str, ...]] = set()
+    while len(goals) < n_goals:
+        tower = tuple(str(x) for x in rng.choice(names, size=3, replace=False))
+        if tower in seen:
+            continue
+        seen.add(tower)
+        text_goal = f"(on {tower[0]} {tower[1]}), (on {tower[1]} {tower[2]})"
+        goals.append(Hypothesis(text_goal, (on(problem.object(tower[0]), problem.object(tower[1])),
+                                            on(problem.object(tower[1]), problem.object(tower[2])))))
+    return problem, goals
+
+
+def cases(domain: str, count: int, rng: np.random.Generator) -> list[Case]:
+    out: list[Case] = []
+    if domain == "blocks":
+        while len(out) < count:
+            problem, goals = blocks_problem(rng)
+            true = int(rng.integers(len(goals)))
+            plan = optimal_plan(problem, goals[true].goals)
+            if plan:  # a goal that already holds has nothing to observe
+                out.append(Case(Recognizer(problem, goals), true, plan))
+        return out
+    kb = KnowledgeBase.from_scene("two_cups")
+    for i in range(count):
+        recognizer = kb_recognizer(kb, CUPS_GOALS)
+        true = i % len(CUPS_GOALS)
+        plan = optimal_plan(recognizer.problem, recognizer.hypotheses[true].goals)
+        assert plan, CUPS_GOALS[true]
+        out.append(Case(recognizer, true, plan))
+    return out
+
+
+def observed(plan: list[Observation], level: float, rng: np.random.Generator) -> list[Observation]:
+    k = max(1, round(level * len(plan)))
+    keep = sorted(rng.choice(len(plan), size=k, replace=False))
+    return [plan[i] for i in keep]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="5 problems per domain instead of 20")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true", help="one JSON object per line (the default too)")
+    args = parser.parse_args()
+    count = 5 if args.quick else 20
+    for domain in ("blocks", "two_cups"):
+        rng = np.random.default_rng([args.seed, len(domain)])
+        rows: dict[float, list[tuple[bool, int, float]]] = {lv: [] for lv in LEVELS}
+        cold, update = [], []
+        for case in cases(domain, count, rng):
+            goal = case.recognizer.hypotheses[case.true].text
+            for level in LEVELS:
+                obs = observed(case.plan, level, rng)
+                started = time.perf_counter()
+                case.recognizer.recognize(obs[:-1])  # the first time: every c(G) planned, cold
+                if level == LEVELS[0]:
+                    cold.append((time.perf_counter() - started) * 1e3)
+                started = time.perf_counter()
+                result = case.recognizer.recognize(obs)  # one observation more: an update
+                update.append((time.perf_counter() - started) * 1e3)
+                mass = next(g.probability for g in result.goals if g.goal == goal)
+                rows[level].append((goal in result.best, len(result.best), mass))
+        for level, outcomes in rows.items():
+            print(json.dumps({
+                "bench": "recognition", "case": f"{domain}@{round(level * 100)}%", "problems": len(outcomes),
+                "accuracy": round(sum(o[0] for o in outcomes) / len(outcomes), 3),
+                "spread": round(statistics.mean(o[1] for o in outcomes), 2),
+                "true_mass": round(statistics.mean(o[2] for o in outcomes), 3),
+                "baseline": "uniform prior", "baseline_spread": 5, "baseline_true_mass": 0.2,
+            }))
+        print(json.dumps({"bench": "recognition", "case": f"{domain}:time", "cold_median_ms": round(
+            statistics.median(cold), 2), "update_median_ms": round(statistics.median(update), 2),
+            "updates": len(update), "loadavg": [round(x, 2) for x in os.getloadavg()]}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,68 @@
+"""The person's long-term goal, recognized beside the loop from the activities they complete.
+
+A session given goal hypotheses (PDDL goals: ``Session(..., goals=[...])``, teleop's
+``--goals FILE``) keeps a :class:`GoalWatch`: goal recognition as planning
+(:mod:`care_kb.symbolic.recognition`) on the world as it was when the session began, the
+activities completed so far (in order) its observations. Each completion asks for a new
+posterior — one optimal search per hypothesis, tens to hundreds of milliseconds — so the
+searches run in a worker thread and a step reports the latest posterior there is: it never
+waits for one (the first, with nothing observed, is ready a moment after the start). What
+the watch reports is the goal recognition's; it does not steer the arm.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor, wait
+
+from care_kb.errors import UserError
+from care_kb.kb import KnowledgeBase
+from care_kb.symbolic.recognition import Observation, Recognition
+from care_kb.symbolic.recognition_problems import kb_observation, kb_recognizer
+
+
+class GoalWatch:
+    """The goal posterior of one session, updated in a worker thread as activities complete."""
+
+    def __init__(self, kb: KnowledgeBase, goals: Sequence[str]) -> None:
+        self.recognizer = kb_recognizer(kb, goals)  # checks every goal now: bad input fails here
+        self._kb = kb
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="goal-recognition")
+        self._observed: list[Observation] = []
+        self._future: Future[Recognition] | None = self._pool.submit(self.recognizer.recognize, ())
+        self._asked = 0
+        self.latest: Recognition | None = None
+        self.error: str | None = None
+
+    def update(self, completed: Sequence[str]) -> Recognition | None:
+        """Take in the activities completed so far; the latest posterior there is (None: the
+        first is still being planned)."""
+        self._collect()
+        if len(completed) > len(self._observed):
+            for text in completed[len(self._observed):]:
+                self._observed.append(kb_observation(self._kb, text))
+        if self._future is None and self.error is None and self._asked < len(self._observed):
+            self._asked = len(self._observed)
+            self._future = self._pool.submit(self.recognizer.recognize, tuple(self._observed))
+        return self.latest
+
+    def flush(self) -> Recognition | None:
+        """Wait for the posterior of everything observed so far."""
+        while self._future is not None:
+            wait([self._future])
+            self._collect()
+            self.update(())
+        return self.latest
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def _collect(self) -> None:
+        future = self._future
+        if future is None or not future.done():
+            return
+        self._future = None
+        try:
+            self.latest = future.result()
+        except UserError as exc:  # e.g. a planner's limit: said once, the watch stops
+            self.error = str(exc)

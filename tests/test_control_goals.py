@@ -1,0 +1,75 @@
+"""A session's goal recognition (care_kb.control.goals): beside the loop, from the activities
+completed, reported on each step and in the log; bad hypotheses refused up front."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from care_kb import Session
+from care_kb.control.goals import GoalWatch
+from care_kb.errors import UserError
+from care_kb.kb import KnowledgeBase
+from care_kb.teleop import main as teleop
+
+GOALS = ("(filled bowl water)", "(bound bowl robot_arm)", "(and (filled bowl water) (on bottle desk))")
+
+
+def test_the_watch_follows_the_completed_activities() -> None:
+    watch = GoalWatch(KnowledgeBase.from_scene("pouring"), GOALS)
+    try:
+        first = watch.flush()
+        assert first is not None and first.observations == ()
+        assert [g.probability for g in first.goals] == pytest.approx([1 / 3] * 3)
+        watch.update(["(pick bottle desk robot_arm)"])
+        picked = watch.flush()
+        assert picked is not None
+        assert [str(o) for o in picked.observations] == ["(pick bottle desk robot_arm)"]
+        p = {g.goal: g.probability for g in picked.goals}
+        # the pick is on the way to pouring (and to pouring then putting the bottle back), off it to the bowl
+        assert p["(filled bowl water)"] == pytest.approx(p["(and (filled bowl water) (on bottle desk))"])
+        assert p["(bound bowl robot_arm)"] < p["(filled bowl water)"]
+        watch.update(["(pick bottle desk robot_arm)", "(pour bottle bowl water robot_arm)",
+                      "(place bottle desk robot_arm)"])
+        placed = watch.flush()
+        assert placed is not None and placed.best == ("(and (filled bowl water) (on bottle desk))",)
+    finally:
+        watch.close()
+
+
+def test_a_bad_hypothesis_is_refused_when_the_session_starts() -> None:
+    with pytest.raises(UserError, match="unknown predicate"):
+        Session.from_scene("pouring", goals=["(full bowl)"])
+
+
+def test_steps_report_the_goals_and_a_session_without_them_reports_none() -> None:
+    with Session.from_scene("pouring", goals=GOALS) as session:
+        assert session.goals is not None
+        session.goals.flush()
+        report = session.step(np.zeros(6))
+        assert [g.goal for g in report.goals] and len(report.goals) == 3
+        assert sum(g.probability for g in report.goals) == pytest.approx(1.0)
+        assert report.to_dict()["goals"][0]["goal"] in GOALS
+    with Session.from_scene("pouring") as session:
+        report = session.step(np.zeros(6))
+        assert session.goals is None and report.goals == () and report.to_dict()["goals"] == []
+
+
+def test_teleop_logs_the_goals_and_refuses_a_bad_file(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    goals = tmp_path / "goals.txt"
+    goals.write_text("\n".join(GOALS) + "\n")
+    log = tmp_path / "run.jsonl"
+    code = teleop(["--input", "scripted", "--goals", str(goals), "--seconds", "12", "--log", str(log)])
+    assert code in (0, 1)  # 12 s: the pick is done, the pour may not be
+    lines = [json.loads(line) for line in log.read_text().splitlines()]
+    assert any(line["goals"] for line in lines)
+    bad = tmp_path / "bad.txt"
+    bad.write_text("(filled bowl lemonade)\n")
+    capsys.readouterr()
+    assert teleop(["--input", "scripted", "--goals", str(bad), "--seconds", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "lemonade" in err[0]

@@ -99,3 +99,33 @@ def test_the_study_runs_as_many_trials_as_asked_each_with_its_own_seed() -> None
     assert {s.noise for s in quick} == {0.25} and {s.index for s in quick} == {0}
     with pytest.raises(UserError, match="trials"):
         inference.specs(StudyConfig(tasks=("inference",), trials=1001))
+
+
+def test_every_operator_family_runs_the_same_trials_with_its_own_person() -> None:
+    from care_kb.evaluation.operator import load_operators
+
+    config = StudyConfig(tasks=("inference",), trials=2, operators=load_operators("careful,bci"))
+    specs = inference.specs(config)
+    careful = [s for s in specs if s.family == "careful"]
+    bci = [s for s in specs if s.family == "bci"]
+    assert len(careful) == len(bci) == len(specs) // 2
+    assert [(s.scene, s.intention, s.noise, s.seed) for s in careful] == [
+        (s.scene, s.intention, s.noise, s.seed) for s in bci]  # the same trials …
+    assert all(s.operator.update_rate > 0 and s.operator.reaction_delay >= 0.2 for s in bci)  # … a BCI user
+    assert all(s.operator.update_rate == 0 for s in careful)
+    assert len({s.key for s in specs}) == len(specs)
+
+
+def test_the_summary_has_a_row_per_family_scene_and_noise_level() -> None:
+    from care_kb.evaluation.inference import InferenceTrial, markdown, per_intention
+
+    def trial(family: str, accuracy: float) -> InferenceTrial:
+        return InferenceTrial("pouring", "pick bottle", "(pick bottle desk robot_arm)", 0.25, 0, 1,
+                              2.0, 200, "engaged", accuracy, 0.5, accuracy, 1.0, None, [], 0.1,
+                              operator=family)
+
+    rows = summarize([trial("careful", 1.0), trial("bci", 0.5), trial("bci", 0.7)])
+    assert [(r["operator"], r["trials"], r["posterior_accuracy"]) for r in rows] == [
+        ("careful", 1, 1.0), ("bci", 2, 0.6)]
+    text = markdown(rows, per_intention([trial("careful", 1.0), trial("bci", 0.5)]))
+    assert "| careful | pouring | 0.25 | 1 | 100.0% |" in text and "| bci | pouring | pick bottle |" in text

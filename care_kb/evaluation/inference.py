@@ -8,10 +8,11 @@ the person means, and sooner than the thesis's closest-object rule?
 sub-goals that a person meaning it would go through (pick a cup: straight for its grasp; pour
 into a cup: the bottle's mouth over it and on; put the sponge down: straight down; wipe the
 table: glide down onto it and along). The operator model is
-:class:`care_kb.devices.scripted.ScriptedOperator` with the study's operator parameters, its
-direction noise set to each **noise level** in turn; it is told only its target and sees only
-poses. The session runs in shared mode, so the posterior-driven assistance acts as it would
-for a person. A trial that starts with the bottle in hand gets it there by
+:class:`care_kb.devices.scripted.ScriptedOperator` with each operator family's parameters
+(``--operator careful,bci,tremor``: every trial once per family, its person drawn from the
+trial seed), its direction noise set to each **noise level** in turn; it is told only its
+target and sees only poses. The session runs in shared mode, so the posterior-driven
+assistance acts as it would for a person. A trial that starts with the bottle in hand gets it there by
 :func:`care_kb.kb.holding.put_in_hand` (15 cm above its spot; the session starts at its grasp).
 
 **The approach** runs from the start until the intended action is done (the object grasped,
@@ -26,7 +27,8 @@ baseline, the same rule with ties broken by a random order drawn from the trial'
 (:data:`AMBIGUOUS`) the study scores the task scenes ``pouring`` and ``breakfast``, which are
 not (:data:`UNAMBIGUOUS`).
 
-**Figures** per scene and noise level, each a mean over its trials (all intentions):
+**Figures** per operator family, scene and noise level, each a mean over its trials (all
+intentions):
 
 * ``posterior_accuracy`` / ``closest_accuracy`` — the fraction of the steps after the first
   25 % of the approach at which the rule names the intended action;
@@ -94,10 +96,12 @@ class InferenceSpec:
     index: int
     seed: int
     operator: OperatorParams = field(default_factory=OperatorParams)
+    family: str = "careful"
+    """The operator family's name (``--operator``): its person, drawn from the trial seed."""
 
     @property
-    def key(self) -> tuple[str, str, float, int]:
-        return self.scene, self.intention, self.noise, self.index
+    def key(self) -> tuple[str, str, str, float, int]:
+        return self.family, self.scene, self.intention, self.noise, self.index
 
 
 @dataclass
@@ -123,6 +127,8 @@ class InferenceTrial:
     closest_seeded_accuracy: float = 0.0
     """The closest-object rule with seeded random tie-breaking (:mod:`.closest_rule`)."""
     closest_seeded_settling: float | None = None
+    operator: str = "careful"
+    """The operator family that ran it."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -210,26 +216,31 @@ def run_inference_trial(spec: InferenceSpec) -> InferenceTrial:
         completed, round(time.perf_counter() - wall, 3),
         closest_seeded_accuracy=accuracy(seeded, intention.action),
         closest_seeded_settling=settling(seeded, times, intention.action),
+        operator=spec.family,
     )
 
 
 def specs(config: StudyConfig) -> list[InferenceSpec]:
-    """Every trial of the study: scene × intention × noise level × trial."""
+    """Every trial of the study: operator family × scene × intention × noise level × trial;
+    each family's trials have the same seeds (the same scenes and noise draws), its person drawn
+    from the seed (:meth:`~care_kb.evaluation.operator.OperatorModel.draw`)."""
     trials = 1 if config.quick else config.trials
     if not 1 <= trials <= SEED_STRIDE:
         raise UserError(f"--trials: expected 1..{SEED_STRIDE} for the inference study, got {trials}")
     noises = QUICK_NOISE_LEVELS if config.quick else NOISE_LEVELS
     out = []
-    k = 0  # the intention's number across scenes: trial seeds differ between intentions and
-    for scene, intentions in INTENTIONS.items():  # trials, and repeat across noise levels
-        for intention in intentions:
-            k += 1
-            if config.quick and intention.label not in QUICK_INTENTIONS.get(scene, ()):
-                continue
-            for noise in noises:
-                for i in range(trials):
-                    seed = config.seed * 100 * SEED_STRIDE + SEED_STRIDE * k + i
-                    out.append(InferenceSpec(scene, intention.label, noise, i, seed, config.operator.params))
+    for op in config.operators:
+        k = 0  # the intention's number across scenes: trial seeds differ between intentions and
+        for scene, intentions in INTENTIONS.items():  # trials, and repeat across noise levels
+            for intention in intentions:
+                k += 1
+                if config.quick and intention.label not in QUICK_INTENTIONS.get(scene, ()):
+                    continue
+                for noise in noises:
+                    for i in range(trials):
+                        seed = config.seed * 100 * SEED_STRIDE + SEED_STRIDE * k + i
+                        out.append(InferenceSpec(scene, intention.label, noise, i, seed, op.draw(seed),
+                                                 family=op.name))
     return out
 
 
@@ -257,11 +268,11 @@ def run_trials(config: StudyConfig) -> list[InferenceTrial]:
             results.append(out)
         else:
             spec, tb = out
-            errors.append(f"inference {spec.scene} / {spec.intention} noise {spec.noise} "
+            errors.append(f"inference {spec.family} {spec.scene} / {spec.intention} noise {spec.noise} "
                           f"trial {spec.index} (seed {spec.seed}):\n{tb}")
     if errors:
         raise RuntimeError(f"{len(errors)} inference trial(s) raised:\n" + "\n".join(errors))
-    results.sort(key=lambda r: order[(r.scene, r.intention, r.noise, r.index)])
+    results.sort(key=lambda r: order[(r.operator, r.scene, r.intention, r.noise, r.index)])
     return results
 
 
@@ -273,14 +284,17 @@ def _median_settling(values: Sequence[float | None], durations: Sequence[float])
 
 
 def summarize(trials: Sequence[InferenceTrial]) -> list[dict[str, Any]]:
-    """One row per scene and noise level (``task`` = ``"inference"``)."""
+    """One row per operator family, scene and noise level (``task`` = ``"inference"``)."""
     rows = []
-    keys = sorted({(t.scene, t.noise) for t in trials}, key=lambda k: (list(INTENTIONS).index(k[0]), k[1]))
-    for scene, noise in keys:
-        group = [t for t in trials if t.scene == scene and t.noise == noise]
+    families = list(dict.fromkeys(t.operator for t in trials))
+    keys = sorted({(t.operator, t.scene, t.noise) for t in trials},
+                  key=lambda k: (families.index(k[0]), list(INTENTIONS).index(k[1]), k[2]))
+    for family, scene, noise in keys:
+        group = [t for t in trials if t.operator == family and t.scene == scene and t.noise == noise]
         durations = [t.seconds for t in group]
         rows.append({
             "task": "inference",
+            "operator": family,
             "scene": scene,
             "noise": noise,
             "trials": len(group),
@@ -303,27 +317,32 @@ def summarize(trials: Sequence[InferenceTrial]) -> list[dict[str, Any]]:
 
 
 def per_intention(trials: Sequence[InferenceTrial]) -> list[dict[str, Any]]:
-    """The same figures per intention (all noise levels together): where each rule goes wrong."""
+    """The same figures per family and intention (all noise levels together): where each rule
+    goes wrong."""
     out = []
-    for scene, intentions in INTENTIONS.items():
-        for intention in intentions:
-            group = [t for t in trials if t.scene == scene and t.intention == intention.label]
-            if not group:
-                continue
-            out.append({
-                "scene": scene, "intention": intention.label, "trials": len(group),
-                "posterior_accuracy": round(statistics.fmean(t.posterior_accuracy for t in group), 4),
-                "closest_accuracy": round(statistics.fmean(t.closest_accuracy for t in group), 4),
-                "closest_seeded_accuracy": round(statistics.fmean(t.closest_seeded_accuracy
-                                                                  for t in group), 4),
-                "assisted_accuracy": round(statistics.fmean(t.assisted_accuracy for t in group), 4),
-                "posterior_settling_s": _median_settling([t.posterior_settling for t in group],
-                                                         [t.seconds for t in group]),
-                "closest_settling_s": _median_settling([t.closest_settling for t in group],
-                                                       [t.seconds for t in group]),
-                "ended": {e: sum(t.ended == e for t in group) for e in ("engaged", "operator", "time")},
-            })
+    for family in dict.fromkeys(t.operator for t in trials):
+        for scene, intentions in INTENTIONS.items():
+            for intention in intentions:
+                group = [t for t in trials if t.operator == family and t.scene == scene
+                         and t.intention == intention.label]
+                if group:
+                    out.append(_intention_row(family, scene, intention.label, group))
     return out
+
+
+def _intention_row(family: str, scene: str, intention: str, group: Sequence[InferenceTrial]
+                   ) -> dict[str, Any]:
+    durations = [t.seconds for t in group]
+    return {
+        "operator": family, "scene": scene, "intention": intention, "trials": len(group),
+        "posterior_accuracy": round(statistics.fmean(t.posterior_accuracy for t in group), 4),
+        "closest_accuracy": round(statistics.fmean(t.closest_accuracy for t in group), 4),
+        "closest_seeded_accuracy": round(statistics.fmean(t.closest_seeded_accuracy for t in group), 4),
+        "assisted_accuracy": round(statistics.fmean(t.assisted_accuracy for t in group), 4),
+        "posterior_settling_s": _median_settling([t.posterior_settling for t in group], durations),
+        "closest_settling_s": _median_settling([t.closest_settling for t in group], durations),
+        "ended": {e: sum(t.ended == e for t in group) for e in ("engaged", "operator", "time")},
+    }
 
 
 def markdown(rows: Sequence[dict[str, Any]], by_intention: Sequence[dict[str, Any]]) -> str:
@@ -337,22 +356,23 @@ def markdown(rows: Sequence[dict[str, Any]], by_intention: Sequence[dict[str, An
         "seeded: the same rule, ties broken by a random order drawn from the trial's seed. "
         "Scenes marked * are built to be ambiguous.",
         "",
-        "| scene | noise | trials | posterior | closest | seeded | assisted | settling posterior (s) | "
-        "settling closest (s) | settling seeded (s) | approach (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| operator | scene | noise | trials | posterior | closest | seeded | assisted | "
+        "settling posterior (s) | settling closest (s) | settling seeded (s) | approach (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         star = " *" if r["ambiguous"] else ""
-        lines.append(f"| {r['scene']}{star} | {r['noise']:.2f} | {r['trials']} | "
+        lines.append(f"| {r['operator']} | {r['scene']}{star} | {r['noise']:.2f} | {r['trials']} | "
                      f"{r['posterior_accuracy']:.1%} | "
                      f"{r['closest_accuracy']:.1%} | {r['closest_seeded_accuracy']:.1%} | "
                      f"{r['assisted_accuracy']:.1%} | {r['posterior_settling_s']:.2f} | "
                      f"{r['closest_settling_s']:.2f} | {r['closest_seeded_settling_s']:.2f} | "
                      f"{r['approach_s']:.2f} |")
-    lines += ["", "| scene | intention | trials | posterior | closest | seeded | assisted | "
-              "settling posterior (s) | settling closest (s) |", "|---|---|---|---|---|---|---|---|---|"]
+    lines += ["", "| operator | scene | intention | trials | posterior | closest | seeded | assisted | "
+              "settling posterior (s) | settling closest (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in by_intention:
-        lines.append(f"| {r['scene']} | {r['intention']} | {r['trials']} | {r['posterior_accuracy']:.1%} | "
+        lines.append(f"| {r['operator']} | {r['scene']} | {r['intention']} | {r['trials']} | "
+                     f"{r['posterior_accuracy']:.1%} | "
                      f"{r['closest_accuracy']:.1%} | {r['closest_seeded_accuracy']:.1%} | "
                      f"{r['assisted_accuracy']:.1%} | "
                      f"{r['posterior_settling_s']:.2f} | "

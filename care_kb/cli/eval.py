@@ -79,9 +79,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="a short study: 1 trial each, 45 s limit (2 short tasks unless named)",
     )
     parser.add_argument(
+        "--backend", default="local",
+        help="where trials run: local (worker processes, the default) or ray (Ray's local mode, "
+        "or the cluster --address names; pip install 'care-kb[cluster]')",
+    )
+    parser.add_argument("--address", default=None, metavar="ADDR",
+                        help="with --backend ray: the Ray cluster to join (e.g. ray://head:10001)")
+    parser.add_argument(
         "--resume", metavar="DIR", default=None,
         help="go on with the study journalled in DIR (its study.json and trials.jsonl): only the "
-        "trials missing there run; its options are the study's own (only --workers and --json apply)",
+        "trials missing there run; its options are the study's own (only --workers, --backend, "
+        "--address and --json apply)",
     )
     add_json(parser)
     parser.set_defaults(func=cmd_eval)
@@ -134,11 +142,22 @@ def config_from_args(args: argparse.Namespace) -> Any:
     placements = placement_set_named(args.placements)
     workers = default_workers() if args.workers is None else _int(args.workers, "workers", 1, 64)
     operators = load_operators(args.operator)
+    backend, address = _backend(args)
     config = StudyConfig(
         tasks=tasks, modes=modes, trials=trials, seed=seed, operators=operators, workers=workers,
-        placements=placements,
+        placements=placements, backend=backend, address=address,
     )
     return quick_config(config, tasks_given=args.tasks is not None) if args.quick else config
+
+
+def _backend(args: argparse.Namespace) -> tuple[str, str | None]:
+    from care_kb.evaluation.backends import BACKENDS
+
+    if args.backend not in BACKENDS:
+        raise UserError(f"--backend: unknown {args.backend!r}; expected one of: {', '.join(BACKENDS)}")
+    if args.address is not None and args.backend != "ray":
+        raise UserError("--address names a Ray cluster: give it with --backend ray")
+    return args.backend, args.address
 
 
 def _resumed(args: argparse.Namespace) -> Any:
@@ -152,10 +171,11 @@ def _resumed(args: argparse.Namespace) -> Any:
     given = [f"--{k}" for k, default in defaults.items() if getattr(args, k) != default]
     if given:
         raise UserError(f"--resume {args.resume}: the study's options come from its study.json; "
-                        f"drop {', '.join(given)} (only --workers and --json apply)")
+                        f"drop {', '.join(given)} (only --workers, --backend, --address and --json apply)")
     journal = Journal.resume(Path(args.resume))
     workers = default_workers() if args.workers is None else _int(args.workers, "workers", 1, 64)
-    journal.config = replace(journal.config, workers=workers)
+    backend, address = _backend(args)
+    journal.config = replace(journal.config, workers=workers, backend=backend, address=address)
     return journal
 
 

@@ -54,7 +54,6 @@ Trials are seeded — ``seed·100000 + 1000·k + index`` for the ``k``-th intent
 from __future__ import annotations
 
 import math
-import multiprocessing
 import statistics
 import time
 import traceback
@@ -69,6 +68,7 @@ from care_kb.errors import UserError
 from care_kb.kb import KnowledgeBase
 from care_kb.kb.holding import put_in_hand
 
+from .backends import run_local, run_ray
 from .closest_rule import SeededTieBreak
 from .inference_intentions import (
     AMBIGUOUS,
@@ -256,13 +256,12 @@ def run_trials(config: StudyConfig) -> list[InferenceTrial]:
     order = {s.key: i for i, s in enumerate(todo)}
     results: list[InferenceTrial] = []
     errors: list[str] = []
-    workers = max(1, min(config.workers, len(todo)))
-    if workers == 1:
-        outs = [_safely(s) for s in todo]
+    outs: list[InferenceTrial | tuple[InferenceSpec, str]] = []
+    if config.backend == "ray":
+        run_ray(todo, _safely, outs.append, key=lambda s: s.key, lost=lambda s, why: (s, why),
+                address=config.address, cpus=config.workers)
     else:
-        ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(workers) as pool:
-            outs = list(pool.imap_unordered(_safely, todo, chunksize=1))
+        run_local(todo, _safely, outs.append, max(1, min(config.workers, len(todo))))
     for out in outs:
         if isinstance(out, InferenceTrial):
             results.append(out)

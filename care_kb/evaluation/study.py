@@ -18,19 +18,16 @@ their own module (``--tasks inference``: the inference-accuracy study of issue 8
 
 from __future__ import annotations
 
-import contextlib
 import importlib
-import multiprocessing
 import os
-import signal
-import threading
 import traceback
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 from care_kb.errors import UserError
 
+from .backends import run_local, run_ray
 from .operator import OperatorModel, default_operator
 from .placement_conditions import DEFAULT_SET
 from .placements import placement_set_named
@@ -67,6 +64,10 @@ class StudyConfig:
     quick: bool = False
     placements: str = DEFAULT_SET
     """The placement set (``placement_conditions``: standard, wide, all)."""
+    backend: str = "local"
+    """Where the trials run (:mod:`.backends`: ``local`` processes or ``ray``)."""
+    address: str | None = None
+    """A Ray cluster to join (None: Ray on this machine)."""
 
     @property
     def operator(self) -> OperatorModel:
@@ -93,6 +94,7 @@ class StudyConfig:
             "operators": [op.to_dict() for op in self.operators],
             "time_limits": dict(self.time_limits),
             "workers": self.workers,
+            "backend": self.backend,
             "quick": self.quick,
             "trial_seeds": f"{self.seed}*1000 + index",
         }
@@ -197,41 +199,15 @@ def run_study(config: StudyConfig, progress: Progress | None = None,
             errors.append(f"{spec.task} {spec.mode} trial {spec.index} (seed {spec.seed}):\n{tb}")
 
     workers = max(1, min(config.workers, len(queue)))
-    if not queue:
-        pass
-    elif workers == 1:
-        for spec in queue:
-            collect(_run_safely(spec))
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        with _exit_on_sigterm(), ctx.Pool(workers) as pool:
-            for out in pool.imap_unordered(_run_safely, queue, chunksize=1):
-                collect(out)
+    if queue and config.backend == "ray":
+        run_ray(queue, _run_safely, collect, key=lambda s: s.key, lost=lambda s, why: (s, why),
+                address=config.address, cpus=config.workers)
+    elif queue:
+        run_local(queue, _run_safely, collect, workers)
     if errors:
         raise TrialError(f"{len(errors)} trial(s) raised:\n" + "\n".join(errors))
     results.sort(key=lambda r: order[(r.operator, r.task, r.mode, r.index)])
     return results
-
-
-@contextlib.contextmanager
-def _exit_on_sigterm() -> Iterator[None]:
-    """While the workers run, SIGTERM raises SystemExit: its default action ends this process
-    without unwinding, so the pool's ``with`` never terminated the spawned workers and they ran
-    on. Only in the main thread, and only over the default action (a caller's own handler
-    stays)."""
-    if (threading.current_thread() is not threading.main_thread()
-            or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL):
-        yield
-        return
-
-    def stop(signum: int, _frame: object) -> None:
-        raise SystemExit(128 + signum)
-
-    signal.signal(signal.SIGTERM, stop)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def default_workers() -> int:

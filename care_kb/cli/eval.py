@@ -229,7 +229,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
         results = run_study(config, progress=progress, record=journal)
     finally:
         journal.close()
-    extras = run_extras(config)
+    extra_started = time.perf_counter()
+
+    def extra_progress(line: str, done: int, total: int) -> None:
+        eta = (time.perf_counter() - extra_started) / done * (total - done)
+        print(f"[{done}/{total}] {line}; about {_duration(eta)} to go", file=sys.stderr, flush=True)
+
+    extras = run_extras(config, extra_progress)
     wall = time.perf_counter() - started
     summary = summarize(results) + [row for e in extras for row in e.rows]
     files = write_report(out, config, results, summary, wall, extras)

@@ -83,7 +83,7 @@ from .inference_intentions import (
     UNAMBIGUOUS,
     Intention,
 )
-from .study import ExtraResult, StudyConfig
+from .study import ExtraProgress, ExtraResult, StudyConfig
 
 __all__ = ["AMBIGUOUS", "INTENTIONS", "NOISE_LEVELS", "UNAMBIGUOUS", "run", "specs"]
 
@@ -251,17 +251,25 @@ def _safely(spec: InferenceSpec) -> InferenceTrial | tuple[InferenceSpec, str]:
         return spec, traceback.format_exc()
 
 
-def run_trials(config: StudyConfig) -> list[InferenceTrial]:
+def run_trials(config: StudyConfig, progress: ExtraProgress | None = None) -> list[InferenceTrial]:
     todo = specs(config)
     order = {s.key: i for i, s in enumerate(todo)}
     results: list[InferenceTrial] = []
     errors: list[str] = []
     outs: list[InferenceTrial | tuple[InferenceSpec, str]] = []
+
+    def collect(out: InferenceTrial | tuple[InferenceSpec, str]) -> None:
+        outs.append(out)
+        if progress is not None and isinstance(out, InferenceTrial):
+            named = "named it" if out.posterior_settling is not None else "did not settle"
+            progress(f"inference {out.operator} {out.scene} / {out.intention} noise {out.noise:.2f} "
+                     f"#{out.index}: posterior {out.posterior_accuracy:.0%} ({named})", len(outs), len(todo))
+
     if config.backend == "ray":
-        run_ray(todo, _safely, outs.append, key=lambda s: s.key, lost=lambda s, why: (s, why),
+        run_ray(todo, _safely, collect, key=lambda s: s.key, lost=lambda s, why: (s, why),
                 address=config.address, cpus=config.workers)
     else:
-        run_local(todo, _safely, outs.append, max(1, min(config.workers, len(todo))))
+        run_local(todo, _safely, collect, max(1, min(config.workers, len(todo))))
     for out in outs:
         if isinstance(out, InferenceTrial):
             results.append(out)
@@ -379,10 +387,10 @@ def markdown(rows: Sequence[dict[str, Any]], by_intention: Sequence[dict[str, An
     return "\n".join(lines) + "\n"
 
 
-def run(config: StudyConfig) -> ExtraResult:
+def run(config: StudyConfig, progress: ExtraProgress | None = None) -> ExtraResult:
     """The study's entry point for ``care-kb eval --tasks inference`` (``study.EXTRA_STUDIES``)."""
     wall = time.perf_counter()
-    trials = run_trials(config)
+    trials = run_trials(config, progress)
     rows = summarize(trials)
     by_intention = per_intention(trials)
     data = {

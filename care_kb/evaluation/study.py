@@ -230,8 +230,12 @@ class ExtraResult:
     figures: dict[str, Callable[[Any], None]] = field(default_factory=dict)
 
 
+ExtraProgress = Callable[[str, int, int], None]
+"""``(line, done, total)`` after each of a study's trials: what it was, how many of how many."""
+
+
 class ExtraStudy(Protocol):
-    def __call__(self, config: StudyConfig) -> ExtraResult: ...
+    def __call__(self, config: StudyConfig, progress: ExtraProgress | None = None) -> ExtraResult: ...
 
 
 def extra_runner(name: str) -> ExtraStudy:
@@ -248,5 +252,5 @@ def extra_runner(name: str) -> ExtraStudy:
     return runner
 
 
-def run_extras(config: StudyConfig) -> list[ExtraResult]:
-    return [extra_runner(name)(config) for name in config.extra_studies]
+def run_extras(config: StudyConfig, progress: ExtraProgress | None = None) -> list[ExtraResult]:
+    return [extra_runner(name)(config, progress) for name in config.extra_studies]

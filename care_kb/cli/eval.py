@@ -51,7 +51,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--modes", default=",".join(MODES), help="comma-separated: shared, direct (default both)"
     )
     parser.add_argument(
-        "--trials", default=str(DEFAULT_TRIALS), help=f"trials per task and mode (default {DEFAULT_TRIALS})"
+        "--trials", default=str(DEFAULT_TRIALS),
+        help=f"trials per task, mode and operator family; in the inference study per intention, noise "
+        f"level and family (default {DEFAULT_TRIALS})",
     )
     parser.add_argument(
         "--seed",

@@ -84,6 +84,19 @@ def test_the_panel_names_objects_activity_posterior_and_fill() -> None:
     assert "<x>" not in page and "&lt;x&gt;" in page  # names are escaped
 
 
+def test_the_panel_shows_the_goal_posterior_and_a_log_line_carries_it() -> None:
+    line = {"t": 2.0, "q": [0.0] * 7, "commanded": {"position": [0, 0, 0], "quaternion": [0, 0, 0, 1]},
+            "executed": {"position": [0, 0, 0], "quaternion": [0, 0, 0, 1]},
+            "goals": [{"goal": "(filled bowl water)", "p": 0.75},
+                      {"goal": "(bound bowl robot_arm)", "p": 0.25}]}
+    frame = ViewFrame.from_log(line)
+    assert frame.goals == (("(filled bowl water)", 0.75), ("(bound bowl robot_arm)", 0.25))
+    page = panel_html(frame, ["bowl"])
+    assert "goal posterior" in page and "(filled bowl water)" in page and "width:75.0%" in page
+    del line["goals"]  # a log written before goals were reported
+    assert "goal posterior" not in panel_html(ViewFrame.from_log(line), ["bowl"])
+
+
 def test_a_bad_log_is_one_clear_line(tmp_path: Path, capsys) -> None:
     bad = tmp_path / "bad.jsonl"
     bad.write_text('{"t": 0.0, "command": [0, 0, 0, 0, 0, 0]}\n', encoding="utf-8")

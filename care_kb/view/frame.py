@@ -49,6 +49,8 @@ class ViewFrame:
     assistance: float = 0.0
     held: str | None = None
     out_of_reach: str = ""
+    goals: tuple[tuple[str, float], ...] = ()
+    """The most probable goals of a session given hypotheses (:mod:`care_kb.control.goals`)."""
 
     @classmethod
     def from_step(cls, report: StepReport, session: Session) -> ViewFrame:
@@ -63,6 +65,7 @@ class ViewFrame:
             posterior=tuple((c.action, float(c.probability)) for c in report.posterior),
             candidates=tuple((c.action, float(c.distance)) for c in report.candidates),
             assistance=float(report.assistance), held=report.held, out_of_reach=report.out_of_reach,
+            goals=tuple((g.goal, float(g.probability)) for g in report.goals),
         )
 
     @classmethod
@@ -80,4 +83,5 @@ class ViewFrame:
             candidates=tuple((str(c["action"]), float(c["distance"])) for c in line.get("candidates", [])),
             assistance=float(line.get("assistance", 0.0)), held=line.get("held"),
             out_of_reach=str(line.get("out_of_reach") or ""),
+            goals=tuple((str(g["goal"]), float(g["p"])) for g in line.get("goals", [])),
         )

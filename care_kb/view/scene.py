@@ -87,8 +87,9 @@ def bar(label: str, value: float, text: str, rgb: str = "#1e6ee6") -> str:
 
 
 def panel_html(frame: ViewFrame, objects: list[str], note: str = "") -> str:
-    """The panel's text: what drives, time, activity and phase, the posterior as bars, the
-    candidates, and every object by name (with its fill where the KB has one)."""
+    """The panel's text: what drives, time, activity and phase, the posterior as bars, the goal
+    posterior (a session given goals), the candidates, and every object by name (with its fill
+    where the KB has one)."""
     parts = []
     if note:
         parts.append(f'<p style="font:12px sans-serif;color:#a35">{html.escape(note)}</p>')
@@ -104,6 +105,9 @@ def panel_html(frame: ViewFrame, objects: list[str], note: str = "") -> str:
     if frame.posterior:
         parts.append('<p style="font:bold 12px sans-serif;margin:4px 0">intention posterior</p>')
         parts += [bar(a, p, f"{p:.2f}") for a, p in frame.posterior[:PANEL_TOP]]
+    if frame.goals:
+        parts.append('<p style="font:bold 12px sans-serif;margin:4px 0">goal posterior</p>')
+        parts += [bar(g, p, f"{p:.2f}", "#7a5cc8") for g, p in frame.goals[:PANEL_TOP]]
     if frame.candidates:
         parts.append('<p style="font:bold 12px sans-serif;margin:4px 0">candidate actions</p><ul '
                      'style="font:12px sans-serif;margin:0;padding-left:16px">')

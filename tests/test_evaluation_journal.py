@@ -117,3 +117,17 @@ def test_resume_refuses_options_of_its_own_and_a_directory_without_a_journal(
     assert main(["report", str(tmp_path / "none")]) == 2
     assert "no study journal here" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_eval_resume_on_the_command_line_finishes_the_study(uninterrupted: Study, tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    out, results = uninterrupted
+    (tmp_path / CONFIG_FILE).write_text((out / CONFIG_FILE).read_text())
+    lines = (out / TRIALS_FILE).read_text().splitlines()
+    (tmp_path / TRIALS_FILE).write_text("\n".join(lines[:3]) + "\n")  # one trial missing
+    assert main(["eval", "--resume", str(tmp_path), "--workers", "1", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert "3 of 4 trials journalled" in captured.err and captured.err.count("succeeded") == 1
+    document = json.loads((tmp_path / "results.json").read_text())
+    assert sorted((t["operator"], t["mode"], t["success"]) for t in document["trials"]) == sorted(
+        (r.operator, r.mode, r.success) for r in results)

@@ -13,7 +13,11 @@ Problems of our own making, in two domains:
 
 The observations are an optimal plan for the true goal (up-pyperplan, A* + LM-cut), of which
 10, 30, 50, 70 and 100 % of the actions are kept (at least one, in their order, drawn at
-random) — the field's observability levels. Per domain and level: how often the true goal is
+random) — the field's observability levels. In the ``+detours`` cases the person is not
+optimal: before each action of the plan, with probability 0.3, they make a detour — an
+applicable action and the one that undoes it (pick a block up and put it back; take a cup and
+set it down), found with unified-planning's sequential simulator — and the observations are
+drawn from that longer plan. Per domain and level: how often the true goal is
 among the most probable (``accuracy``), the mean number tied there (``spread``: 1 is a single
 answer; guessing among all five has spread 5 and accuracy 1), and the posterior's mass on the
 true goal. Baseline: the prior (uniform) — accuracy 1 with spread 5, mass 0.2. Time: a cold
@@ -105,6 +109,38 @@ def cases(domain: str, count: int, rng: np.random.Generator) -> list[Case]:
     return out
 
 
+DETOUR_RATE = 0.3
+
+
+def with_detours(problem: Any, plan: list[Observation], rng: np.random.Generator,
+                 rate: float = DETOUR_RATE) -> list[Observation]:
+    """``plan`` with reversible detours: before each action, with probability ``rate``, an
+    applicable action and one that brings the state back (the plan stays valid after it)."""
+    from unified_planning.shortcuts import SequentialSimulator
+
+    out: list[Observation] = []
+    with SequentialSimulator(problem=problem) as sim:
+        state = sim.get_initial_state()
+        for step in plan:
+            if rng.random() < rate:
+                options = list(sim.get_applicable_actions(state))
+                for k in rng.permutation(len(options)):
+                    action, params = options[int(k)]
+                    there = sim.apply(state, action, params)
+                    back = [(b, q) for b, q in sim.get_applicable_actions(there)
+                            if sim.apply(there, b, q) == state]
+                    if back:
+                        out.append(Observation(action.name, tuple(str(x) for x in params)))
+                        b, q = back[0]
+                        out.append(Observation(b.name, tuple(str(x) for x in q)))
+                        break
+            action = problem.action(step.action)
+            params = tuple(problem.object(a) for a in step.args)
+            state = sim.apply(state, action, params)
+            out.append(step)
+    return out
+
+
 def observed(plan: list[Observation], level: float, rng: np.random.Generator) -> list[Observation]:
     k = max(1, round(level * len(plan)))
     keep = sorted(rng.choice(len(plan), size=k, replace=False))
@@ -118,14 +154,16 @@ def main() -> None:
     parser.add_argument("--json", action="store_true", help="one JSON object per line (the default too)")
     args = parser.parse_args()
     count = 5 if args.quick else 20
-    for domain in ("blocks", "two_cups"):
-        rng = np.random.default_rng([args.seed, len(domain)])
+    for domain, detours in (("blocks", False), ("blocks", True), ("two_cups", False), ("two_cups", True)):
+        rng = np.random.default_rng([args.seed, len(domain), detours])
         rows: dict[float, list[tuple[bool, int, float]]] = {lv: [] for lv in LEVELS}
         cold, update = [], []
+        name = domain + ("+detours" if detours else "")
         for case in cases(domain, count, rng):
             goal = case.recognizer.hypotheses[case.true].text
+            plan = with_detours(case.recognizer.problem, case.plan, rng) if detours else case.plan
             for level in LEVELS:
-                obs = observed(case.plan, level, rng)
+                obs = observed(plan, level, rng)
                 started = time.perf_counter()
                 case.recognizer.recognize(obs[:-1])  # the first time: every c(G) planned, cold
                 if level == LEVELS[0]:
@@ -137,13 +175,13 @@ def main() -> None:
                 rows[level].append((goal in result.best, len(result.best), mass))
         for level, outcomes in rows.items():
             print(json.dumps({
-                "bench": "recognition", "case": f"{domain}@{round(level * 100)}%", "problems": len(outcomes),
+                "bench": "recognition", "case": f"{name}@{round(level * 100)}%", "problems": len(outcomes),
                 "accuracy": round(sum(o[0] for o in outcomes) / len(outcomes), 3),
                 "spread": round(statistics.mean(o[1] for o in outcomes), 2),
                 "true_mass": round(statistics.mean(o[2] for o in outcomes), 3),
                 "baseline": "uniform prior", "baseline_spread": 5, "baseline_true_mass": 0.2,
             }))
-        print(json.dumps({"bench": "recognition", "case": f"{domain}:time", "cold_median_ms": round(
+        print(json.dumps({"bench": "recognition", "case": f"{name}:time", "cold_median_ms": round(
             statistics.median(cold), 2), "update_median_ms": round(statistics.median(update), 2),
             "updates": len(update), "loadavg": [round(x, 2) for x in os.getloadavg()]}))
 

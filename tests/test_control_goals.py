@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from care_kb import Session
-from care_kb.control.goals import GoalWatch
+from care_kb.control.goals import PLAN_PRIOR_WEIGHT, GoalWatch
 from care_kb.errors import UserError
 from care_kb.kb import KnowledgeBase
 from care_kb.teleop import main as teleop
@@ -73,3 +73,34 @@ def test_teleop_logs_the_goals_and_refuses_a_bad_file(tmp_path: Path,
     assert teleop(["--input", "scripted", "--goals", str(bad), "--seconds", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "lemonade" in err[0]
+
+
+def test_the_plan_prior_favours_what_comes_next_on_the_likely_plans() -> None:
+    watch = GoalWatch(KnowledgeBase.from_scene("pouring"), GOALS)
+    try:
+        watch.update(["(pick bottle desk robot_arm)"])
+        watch.flush()
+        prior = watch.plan_prior()
+        # pouring is next toward both pouring goals; setting the bottle down toward taking the bowl
+        assert prior["(pour bottle bowl water robot_arm)"] == pytest.approx(
+            PLAN_PRIOR_WEIGHT * (1 - watch.latest.goals[-1].probability))  # type: ignore[union-attr]
+        assert prior["(place bottle desk robot_arm)"] < 0.1 * prior["(pour bottle bowl water robot_arm)"]
+    finally:
+        watch.close()
+
+
+def test_the_session_hands_the_plan_prior_to_the_intention_posterior() -> None:
+    with Session.from_scene("pouring", goals=GOALS) as session:
+        assert session.goals is not None
+        session.goals.flush()
+        session.step(np.zeros(6))
+        posterior = session.controller.posterior
+        # nothing done yet: each goal's plan starts with picking up the bottle, or the bowl
+        assert posterior.plan_prior["(pick bottle desk robot_arm)"] > posterior.plan_prior.get(
+            "(pick bowl desk robot_arm)", 0.0)
+        candidates = session.controller.ranking.candidates(session.controller.ee[:3, 3])
+        with_prior = posterior.belief_of(candidates)
+        posterior.plan_prior = {}
+        without = posterior.belief_of(candidates)
+        pick = next(a for a in with_prior.actions if str(a) == "(pick bottle desk robot_arm)")
+        assert with_prior.probability(pick) > without.probability(pick)

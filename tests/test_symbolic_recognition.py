@@ -180,3 +180,18 @@ def test_cli_refuses_bad_input_in_one_line(args: list[str], message: str,
     assert main(["recognize", *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_the_next_actions_are_those_after_the_observed_ones_on_each_goals_plan(
+        blocks: ExchangeProblem) -> None:
+    r = load_exchange(BLOCKS).recognizer
+    result = r.recognize(blocks.observations)  # (pick-up b), (stack b c)
+    p = {g.goal: g.probability for g in result.goals}
+    nxt = r.next_actions(result)
+    # the tower a-b-c goes on with a (b had to be on c first); (on c d) is reached only by
+    # stacking c before b is put on it: nothing of it is left after the observations
+    assert nxt["(pick-up a)"] >= p["(on a b), (on b c)"] - 1e-12
+    assert "(pick-up c)" not in nxt and "(stack c d)" not in nxt
+    assert sum(nxt.values()) <= 1.0 + 1e-9
+    first = r.next_actions(r.recognize(()))  # nothing observed: each plan's first action
+    assert first["(pick-up b)"] >= 0.25 - 1e-12 and first.get("(pick-up c)", 0.0) >= 0.25 - 1e-12

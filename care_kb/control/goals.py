@@ -6,8 +6,14 @@ A session given goal hypotheses (PDDL goals: ``Session(..., goals=[...])``, tele
 activities completed so far (in order) its observations. Each completion asks for a new
 posterior — one optimal search per hypothesis, tens to hundreds of milliseconds — so the
 searches run in a worker thread and a step reports the latest posterior there is: it never
-waits for one (the first, with nothing observed, is ready a moment after the start). What
-the watch reports is the goal recognition's; it does not steer the arm.
+waits for one (the first, with nothing observed, is ready a moment after the start).
+
+The goals inform the intention posterior too: the actions that come next on the optimal plans
+to the probable goals get a **plan prior** of up to :data:`PLAN_PRIOR_WEIGHT` nats
+(:meth:`~care_kb.symbolic.recognition.Recognizer.next_actions`, weighted by each goal's
+probability): after the bottle is picked with pouring the likely goal, pouring outweighs
+setting the bottle down where the hand's motion cannot tell them apart yet. Only when the
+session was given goals.
 """
 
 from __future__ import annotations
@@ -19,6 +25,11 @@ from care_kb.errors import UserError
 from care_kb.kb import KnowledgeBase
 from care_kb.symbolic.recognition import Observation, Recognition
 from care_kb.symbolic.recognition_problems import kb_observation, kb_recognizer
+
+PLAN_PRIOR_WEIGHT = 1.0
+"""Nats added to the log-prior of an action that is next on the plan to a goal of probability 1
+(≈ 2.7×; the proximity term gives 0.5 nats per 10 cm). Not tuned yet: a held-out study of the
+goal prior is issue 20's item 4."""
 
 
 class GoalWatch:
@@ -45,6 +56,13 @@ class GoalWatch:
             self._asked = len(self._observed)
             self._future = self._pool.submit(self.recognizer.recognize, tuple(self._observed))
         return self.latest
+
+    def plan_prior(self) -> dict[str, float]:
+        """Log-weights for the intention posterior: the likely next actions (empty before the
+        first posterior)."""
+        if self.latest is None:
+            return {}
+        return {a: PLAN_PRIOR_WEIGHT * p for a, p in self.recognizer.next_actions(self.latest).items()}
 
     def flush(self) -> Recognition | None:
         """Wait for the posterior of everything observed so far."""

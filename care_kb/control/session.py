@@ -30,6 +30,7 @@ from care_kb.kb.namespaces import local_name
 from care_kb.robot import Kinematics, ik_reachability, load_robot
 from care_kb.sim.executor import Executor
 from care_kb.sim.world_facts import filled_with
+from care_kb.symbolic.recognition import Recognition
 
 MODES = ("shared", "direct")
 TOP_GOALS = 3
@@ -124,6 +125,7 @@ class Session:
         self.controller = Controller(kb, self.sim, self.kinematics, self.engine, mode=mode, limits=limits)
         self.goals = GoalWatch(kb, goals) if goals else None
         """Goal recognition over ``goals`` (PDDL), beside the loop (:mod:`care_kb.control.goals`)."""
+        self._recognition: Recognition | None = None
 
     @classmethod
     def from_scene(cls, name_or_path: str | Path, mode: str = "shared", headless: bool = True,
@@ -160,6 +162,9 @@ class Session:
         recognition = self.goals.update(self.controller.completed)
         if recognition is None:
             return report
+        if recognition is not self._recognition:  # a new goal posterior: the plan prior follows
+            self._recognition = recognition
+            self.controller.posterior.plan_prior = self.goals.plan_prior()
         return replace(report, goals=tuple(GoalReport(g.goal, g.probability)
                                            for g in recognition.goals[:TOP_GOALS]))
 

@@ -55,8 +55,10 @@ approach is worth ``β·L·Δcos θ``, several nats).
 **Posterior.** ``p_g = π_g·exp(E_g) / Σ_h π_h·exp(E_h)`` over the *feasible* candidates only:
 an infeasible action (the full cup, the cereal bowl for water) has probability exactly 0, and
 its evidence still decays, so an action whose geometric precondition flickers keeps its
-history. Ties keep the graph's ranking order (nearest first): with no evidence, the posterior's
-top is the closest-object rule's choice.
+history. Ties keep the graph's ranking order (nearest first): with no evidence, the
+posterior's top is the closest-object rule's choice. A session given goal hypotheses adds a
+**plan prior** (:attr:`IntentionPosterior.plan_prior`): the actions that come next on the
+plans to the probable goals weigh more (:mod:`care_kb.control.goals`).
 
 Per step: one dict lookup per candidate, a few 3-vector products and one ``exp`` each — no
 SPARQL, no allocation beyond the result.
@@ -203,6 +205,9 @@ class IntentionPosterior:
         self.model = model
         self.filter = ForgettingPosterior(params)
         self._log_prior: dict[str, float] = {}
+        self.plan_prior: dict[str, float] = {}
+        """Log-weights by action text from a longer-term source (the goal posterior's likely
+        next actions, :mod:`care_kb.control.goals`); absent actions get 0."""
         self.belief = Belief()
 
     @property
@@ -235,9 +240,11 @@ class IntentionPosterior:
         return value
 
     def _priors(self, candidates: Sequence[Candidate]) -> list[float]:
-        """``log π``: the focus's ``care:intentionPrior`` and the proximity term."""
+        """``log π``: the focus's ``care:intentionPrior``, the proximity term and the plan prior."""
         gamma = self.filter.params.proximity
+        plan = self.plan_prior
         return [self.log_prior(c.focus) - (gamma * c.distance if math.isfinite(c.distance) else 0.0)
+                + (plan.get(str(c.action), 0.0) if plan else 0.0)
                 for c in candidates]
 
     def update(self, candidates: Sequence[Candidate], motion: Motion | None, dt: float) -> Belief:

@@ -125,6 +125,7 @@ class Recognizer:
         self.priors = tuple(priors) if priors is not None else (1.0,) * len(hypotheses)
         self.time_limit = time_limit
         self._costs: dict[tuple[int, tuple[Observation, ...]], float] = {}
+        self._plans: dict[tuple[int, tuple[Observation, ...]], list[Observation]] = {}
         self._compiled: dict[tuple[Observation, ...], tuple[Any, Any]] = {}
         self._deadline: float | None = None
         self.searches = 0
@@ -181,8 +182,33 @@ class Recognizer:
         if key not in self._costs:
             problem, flag = self._with_observations(observations)
             goals = (*self.hypotheses[index].goals, *((flag,) if flag is not None else ()))
-            self._costs[key] = self._optimal_length(problem, goals, self.hypotheses[index].text)
+            steps = self._optimal_plan(problem, goals, self.hypotheses[index].text)
+            self._costs[key] = math.inf if steps is None else float(len(steps))
+            if steps is not None:
+                self._plans[key] = steps
         return self._costs[key]
+
+    def next_actions(self, recognition: Recognition) -> dict[str, float]:
+        """What the person is likely to do next: for each goal, the action after the last
+        observed one on its optimal plan that embeds the observations (the first action if
+        nothing was observed), weighted by the goal's probability; a goal already reached
+        adds nothing. Action texts as ``(name arg …)``."""
+        obs = recognition.observations
+        n = len(obs)
+        out: dict[str, float] = {}
+        for index, hypothesis in enumerate(self.hypotheses):
+            p = next((g.probability for g in recognition.goals if g.goal == hypothesis.text), 0.0)
+            plan = self._plans.get((index, obs)) if p > 0 else None
+            if not plan:
+                continue
+            last = max((i for i, step in enumerate(plan) if step.action.startswith(f"observed_{n - 1}_")),
+                       default=-1) if n else -1
+            if last + 1 < len(plan):
+                step = plan[last + 1]
+                text = str(Observation(step.action.split("_", 2)[2], step.args)
+                           if step.action.startswith("observed_") else step)
+                out[text] = out.get(text, 0.0) + p
+        return out
 
     # --------------------------------------------------------------------- planning
     def _with_observations(self, observations: tuple[Observation, ...]) -> tuple[Any, Any]:
@@ -193,12 +219,11 @@ class Recognizer:
             self._compiled[observations] = compile_observations(self.problem, observations)
         return self._compiled[observations]
 
-    def _optimal_length(self, problem: Any, goals: Sequence[Any], what: str) -> float:
+    def _optimal_plan(self, problem: Any, goals: Sequence[Any], what: str) -> list[Observation] | None:
         self.searches += 1
         left = None if self._deadline is None else self._deadline - time.perf_counter()
         with _time_limit(self.time_limit, left, what):
-            steps = optimal_plan(problem, goals)
-        return math.inf if steps is None else float(len(steps))
+            return optimal_plan(problem, goals)
 
 
 def optimal_plan(problem: Any, goals: Sequence[Any]) -> list[Observation] | None:

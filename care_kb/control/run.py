@@ -10,6 +10,7 @@ a step at 100 Hz). Log lines are written by a thread beside the loop.
 
 from __future__ import annotations
 
+import gc
 import json
 import queue
 import threading
@@ -131,6 +132,11 @@ def run(session: Session, task: Task, device: InputDevice, *, seconds: float = 1
     writer = LogWriter(log) if log is not None else None
     observes = getattr(device, "observes", True)
     first = True
+    # What the set-up built (the KB's graphs, the shadow, the intention graph: ~170,000
+    # objects) goes out of the collector's way: a full collection mid-run costs a paced step
+    # tens of milliseconds; the loop's own garbage is still collected (freezing is cheap, a
+    # collection first would not be: none is made).
+    gc.freeze()
     try:
         while session.t < seconds:
             pacer.begin()
@@ -172,6 +178,7 @@ def run(session: Session, task: Task, device: InputDevice, *, seconds: float = 1
             if success or finished:
                 break
     finally:
+        gc.unfreeze()
         session.flush()  # what the run did is in the KB for whoever reads it next
         if writer is not None:
             writer.close()

@@ -117,6 +117,18 @@ def test_physics_keeps_its_own_rate_in_an_unpaced_run_too() -> None:
     assert sum(physics_steps) == round(0.2 * 240)
 
 
+def test_the_set_up_is_frozen_out_of_the_collector_during_the_run_and_thawed_after() -> None:
+    """A full collection walks every object the set-up built (0.3-0.8 s): not mid-run."""
+    import gc
+
+    with Session.from_scene("pouring") as session:
+        during: list[int] = []
+        run(session, task("pour"), Still(), seconds=0.05, dt=0.01,
+            on_step=lambda report: during.append(gc.get_freeze_count()))
+        assert min(during) > 50_000  # the KB, its shadow, the intention graph, the robot …
+        assert gc.get_freeze_count() == 0
+
+
 class Gated(InputDevice):
     """A device whose read blocks until the test opens the gate."""
 

@@ -252,9 +252,9 @@ class Controller(MotionControl):
             self.commits.submit("read_back", self._world_job(None))
             self._last_read_back = self.t
         for outcome in self.commits.pump(self.t):
-            self._took(outcome, events)
+            self._take_in(outcome, events)
 
-    def _took(self, outcome: Outcome, events: list[dict[str, Any]]) -> None:
+    def _take_in(self, outcome: Outcome, events: list[dict[str, Any]]) -> None:
         if outcome.committed:
             self.sim.committed(outcome.tag)
         else:
@@ -278,7 +278,7 @@ class Controller(MotionControl):
         """Commit every pending KB transaction now (a caller about to read the KB, closing)."""
         self.commits.flush()
         for outcome in self.commits.pump(self.t):
-            self._took(outcome, [] if events is None else events)
+            self._take_in(outcome, [] if events is None else events)
 
     def close(self) -> None:
         self.flush()

@@ -87,6 +87,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--address", default=None, metavar="ADDR",
                         help="with --backend ray: the Ray cluster to join (e.g. ray://head:10001)")
+    parser.add_argument("--sweep", metavar="FILE.toml", default=None,
+                        help="run the study at every point of a grid of operator, assistance and "
+                        "placement parameters (docs/evaluation.md); the report plots against each")
     parser.add_argument(
         "--resume", metavar="DIR", default=None,
         help="go on with the study journalled in DIR (its study.json and trials.jsonl): only the "
@@ -135,6 +138,7 @@ def config_from_args(args: argparse.Namespace) -> Any:
         parse_list,
         quick_config,
     )
+    from care_kb.evaluation.sweep import load_sweep
 
     tasks = TASKS if args.tasks is None else parse_list(args.tasks, (*TASKS, *EXTRA_STUDIES), "tasks")
     modes = parse_list(args.modes, MODES, "modes")
@@ -145,9 +149,10 @@ def config_from_args(args: argparse.Namespace) -> Any:
     workers = default_workers() if args.workers is None else _int(args.workers, "workers", 1, 64)
     operators = load_operators(args.operator)
     backend, address = _backend(args)
+    sweep = () if args.sweep is None else load_sweep(Path(args.sweep))
     config = StudyConfig(
         tasks=tasks, modes=modes, trials=trials, seed=seed, operators=operators, workers=workers,
-        placements=placements, backend=backend, address=address,
+        placements=placements, backend=backend, address=address, sweep=sweep,
     )
     return quick_config(config, tasks_given=args.tasks is not None) if args.quick else config
 
@@ -169,7 +174,7 @@ def _resumed(args: argparse.Namespace) -> Any:
     from care_kb.evaluation.study import MODES, default_workers
 
     defaults = {"tasks": None, "modes": ",".join(MODES), "trials": "20", "seed": "0",
-                "placements": "standard", "operator": None, "out": "eval", "quick": False}
+                "placements": "standard", "operator": None, "out": "eval", "quick": False, "sweep": None}
     given = [f"--{k}" for k, default in defaults.items() if getattr(args, k) != default]
     if given:
         raise UserError(f"--resume {args.resume}: the study's options come from its study.json; "
@@ -238,6 +243,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print(f"[{done}/{total}] {line}; about {_duration(eta)} to go", file=sys.stderr, flush=True)
 
     extras = run_extras(config, extra_progress)
+    if config.sweep:
+        from care_kb.evaluation.sweep import report_section
+
+        extras.append(report_section(results, config.sweep))
     wall = time.perf_counter() - started
     summary = summarize(results) + [row for e in extras for row in e.rows]
     files = write_report(out, config, results, summary, wall, extras)

@@ -37,8 +37,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     out = Path(args.dir)
     config, results = read(out)
     order = {spec.key: i for i, spec in enumerate(trial_specs(config))}
-    results = sorted((r for r in results if (r.operator, r.task, r.mode, r.index) in order),
-                     key=lambda r: order[(r.operator, r.task, r.mode, r.index)])
+    results = sorted((r for r in results if r.key in order), key=lambda r: order[r.key])
     wall = sum(r.wall_seconds for r in results)  # the trials' own time: the run's is not journalled
     files = write_report(out, config, results, summarize(results), wall)
     line = f"{len(results)} of {len(order)} trials reported in {out}/report.md"

@@ -18,12 +18,13 @@ from typing import Any
 import numpy as np
 from rdflib import URIRef
 
+from care_kb.control.arbitration import ArbitrationParams
 from care_kb.control.controller import Controller
 from care_kb.control.goals import GoalWatch
 from care_kb.control.report import GoalReport, StepReport
 from care_kb.control.safety import SafetyLimits
 from care_kb.errors import UserError
-from care_kb.inference import GeometricRegistry, IntentionEngine
+from care_kb.inference import GeometricRegistry, IntentionEngine, PosteriorParams
 from care_kb.kb import CARE, WORLD, KnowledgeBase
 from care_kb.kb.loading import scene_names
 from care_kb.kb.namespaces import local_name
@@ -93,7 +94,8 @@ class Session:
 
     def __init__(self, kb: KnowledgeBase, *, mode: str = "shared", headless: bool = True,
                  seed: int = 0, limits: SafetyLimits | None = None, name: str = "",
-                 goals: Sequence[str] | None = None) -> None:
+                 goals: Sequence[str] | None = None, posterior: PosteriorParams | None = None,
+                 arbitration: ArbitrationParams | None = None) -> None:
         if mode not in MODES:
             raise UserError(f"unknown mode {mode!r}; expected one of: {', '.join(MODES)}")
         manipulators = kb.instances(CARE.Manipulator)
@@ -122,7 +124,8 @@ class Session:
         self.engine = IntentionEngine(kb, manipulator=self.manipulator, registry=registry)
         if limits is None:
             limits = SafetyLimits(workspace=default_workspace(kb, self.manipulator))
-        self.controller = Controller(kb, self.sim, self.kinematics, self.engine, mode=mode, limits=limits)
+        self.controller = Controller(kb, self.sim, self.kinematics, self.engine, mode=mode, limits=limits,
+                                     posterior=posterior, arbitration=arbitration)
         self.goals = GoalWatch(kb, goals) if goals else None
         """Goal recognition over ``goals`` (PDDL), beside the loop (:mod:`care_kb.control.goals`)."""
         self._recognition: Recognition | None = None

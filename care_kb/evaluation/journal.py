@@ -24,18 +24,18 @@ from care_kb.errors import UserError
 
 from .operator import OperatorModel
 from .study import StudyConfig
-from .trial import TrialResult
+from .trial import TrialKey, TrialResult
 
 CONFIG_FILE = "study.json"
 TRIALS_FILE = "trials.jsonl"
 FORMAT = 1
 """The journal's format (``study.json``'s ``journal_format``): a reader refuses another."""
 
-Key = tuple[str, str, str, int]
+Key = TrialKey
 
 
 def result_key(result: TrialResult) -> Key:
-    return result.operator, result.task, result.mode, result.index
+    return result.key
 
 
 def config_from_dict(data: dict[str, Any], source: str) -> StudyConfig:
@@ -46,6 +46,7 @@ def config_from_dict(data: dict[str, Any], source: str) -> StudyConfig:
             seed=int(data["seed"]), operators=tuple(OperatorModel.from_dict(op) for op in data["operators"]),
             time_limits={str(k): float(v) for k, v in data["time_limits"].items()},
             quick=bool(data["quick"]), placements=str(data["placements"]),
+            sweep=tuple(tuple((str(k), v) for k, v in point) for point in data.get("sweep", [])),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(f"{source}: not a study configuration care-kb wrote ({exc!r})") from None

@@ -30,9 +30,10 @@ from care_kb.errors import UserError
 from .backends import run_local, run_ray
 from .operator import OperatorModel, default_operator
 from .placement_conditions import DEFAULT_SET
-from .placements import placement_set_named
+from .placements import placement_for, placement_set_named
 from .protocol import seed_set
-from .trial import TrialResult, TrialSpec, run_trial
+from .sweep import Point, condition, operator_overrides
+from .trial import TrialKey, TrialResult, TrialSpec, run_trial
 
 TASKS: tuple[str, ...] = ("pour", "wipe", "drawer", "pick-place")
 """The simulated tasks, in report order (the thesis's three, then pick-and-place)."""
@@ -68,6 +69,8 @@ class StudyConfig:
     """Where the trials run (:mod:`.backends`: ``local`` processes or ``ray``)."""
     address: str | None = None
     """A Ray cluster to join (None: Ray on this machine)."""
+    sweep: tuple[Point, ...] = ()
+    """The grid of a ``--sweep`` file (:mod:`.sweep`): every trial at every point."""
 
     @property
     def operator(self) -> OperatorModel:
@@ -97,6 +100,7 @@ class StudyConfig:
             "backend": self.backend,
             "quick": self.quick,
             "trial_seeds": f"{self.seed}*1000 + index",
+            "sweep": [[list(kv) for kv in point] for point in self.sweep],
         }
 
 
@@ -132,6 +136,11 @@ def trial_specs(config: StudyConfig) -> list[TrialSpec]:
         raise UserError(f"--trials: expected 1..{MAX_TRIALS}, got {config.trials}")
     seed_set(config.seed)  # refuses a seed of neither set
     placement_set_named(config.placements)
+    for point in config.sweep:
+        wanted = condition(point)
+        for task in config.simulated_tasks:
+            if wanted is not None:
+                placement_for(task, 0, wanted)  # a condition the task has no such placement for: refused
     return [
         TrialSpec(
             task,
@@ -139,11 +148,13 @@ def trial_specs(config: StudyConfig) -> list[TrialSpec]:
             i,
             trial_seed(config.seed, i),
             config.time_limits[task],
-            op.draw(trial_seed(config.seed, i)),
+            replace(op.draw(trial_seed(config.seed, i)), **operator_overrides(point)),
             record_path=True,
             family=op.name,
             placements=config.placements,
+            point=point,
         )
+        for point in (config.sweep or ((),))
         for op in config.operators
         for task in config.simulated_tasks
         for mode in config.modes
@@ -169,10 +180,10 @@ Progress = Callable[[TrialResult, int, int], None]
 class Record(Protocol):
     """Where each finished trial goes the moment it ends (:class:`~care_kb.evaluation.journal.Journal`)."""
 
-    def pending(self, key: tuple[str, str, str, int]) -> bool: ...
+    def pending(self, key: TrialKey) -> bool: ...
     def append(self, result: TrialResult) -> None: ...
     @property
-    def done(self) -> dict[tuple[str, str, str, int], TrialResult]: ...
+    def done(self) -> dict[TrialKey, TrialResult]: ...
 
 
 def run_study(config: StudyConfig, progress: Progress | None = None,
@@ -206,7 +217,7 @@ def run_study(config: StudyConfig, progress: Progress | None = None,
         run_local(queue, _run_safely, collect, workers)
     if errors:
         raise TrialError(f"{len(errors)} trial(s) raised:\n" + "\n".join(errors))
-    results.sort(key=lambda r: order[(r.operator, r.task, r.mode, r.index)])
+    results.sort(key=lambda r: order[r.key])
     return results
 
 

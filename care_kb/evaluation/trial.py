@@ -23,7 +23,10 @@ from care_kb.kb import KnowledgeBase
 from .operator import OperatorModel, make_operator
 from .outcomes import judge_for
 from .placements import apply, placement_for
+from .sweep import Point, assistance, condition, label
 
+TrialKey = tuple[str, str, str, int, str]
+"""A trial's identity in a study: operator family, task, mode, index, sweep point."""
 DT = 0.01
 """Control period (s): the step of ``care_kb.control.run`` and of teleop."""
 PATH_EVERY = 10
@@ -43,10 +46,12 @@ class TrialSpec:
     """The operator family's name (``operators/NAME.toml``): the report's ``operator`` column."""
     placements: str = "standard"
     """The placement set the trial's condition comes from (``placement_conditions``)."""
+    point: Point = ()
+    """The sweep's point this trial runs at (:mod:`.sweep`; empty: no sweep)."""
 
     @property
-    def key(self) -> tuple[str, str, str, int]:
-        return self.family, self.task, self.mode, self.index
+    def key(self) -> TrialKey:
+        return self.family, self.task, self.mode, self.index, label(self.point)
 
 
 @dataclass
@@ -78,6 +83,14 @@ class TrialResult:
     path: dict[str, list[list[float]]] | None = None
     operator: str = "careful"
     """The operator family that ran it."""
+    point: str = ""
+    """The sweep's point (:func:`.sweep.label`; empty: no sweep) …"""
+    sweep: dict[str, Any] = field(default_factory=dict)
+    """… and its values by parameter (``operator.direction_noise``: 0.25, …)."""
+
+    @property
+    def key(self) -> TrialKey:
+        return self.operator, self.task, self.mode, self.index, self.point
 
     def to_dict(self, with_path: bool = True) -> dict[str, Any]:
         out = asdict(self)
@@ -87,11 +100,11 @@ class TrialResult:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrialResult:
-        return cls(**{k: data.get(k) for k in cls.__dataclass_fields__})  # type: ignore[arg-type]
+        return cls(**{k: data[k] for k in cls.__dataclass_fields__ if k in data})
 
 
 def _world(the_task: Task, spec: TrialSpec) -> tuple[KnowledgeBase, dict[str, Any], str]:
-    placement = placement_for(spec.task, spec.seed, placement_set=spec.placements)
+    placement = placement_for(spec.task, spec.seed, condition(spec.point), placement_set=spec.placements)
     kb = KnowledgeBase.from_scene(the_task.scene)
     apply(kb, placement)
     return kb, placement.to_dict(), placement.variant
@@ -118,7 +131,9 @@ def run_trial(spec: TrialSpec) -> TrialResult:
             executed.append([round(float(v), 4) for v in report.ee_pose[:3, 3]])
         steps += 1
 
-    session = Session(kb, mode=spec.mode, seed=spec.seed, name=the_task.scene)
+    posterior, arbitration = assistance(spec.point)
+    session = Session(kb, mode=spec.mode, seed=spec.seed, name=the_task.scene, posterior=posterior,
+                      arbitration=arbitration)
     try:
         summary = run(session, judged, device, seconds=spec.time_limit, dt=DT,
                       on_step=record if spec.record_path else None)
@@ -142,6 +157,8 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         placements=spec.placements,
         path={"executed": executed, "command": command} if spec.record_path else None,
         operator=spec.family,
+        point=label(spec.point),
+        sweep=dict(spec.point),
     )
 
 

@@ -12,7 +12,9 @@ from care_kb.activity.args import ObjectArg, UprightArg, as_point
 from care_kb.activity.context import ActivityContext, Skill
 from care_kb.activity.functions.common import grip, hand_for
 from care_kb.activity.registry import REGISTRY
-from care_kb.geometry import WORLD_UP, cross3, dot3, norm3, perpendicular, rodrigues
+from care_kb.activity.spot_reach import HEADING_BUCKET, Ring, ring_for, spot_bias, spot_frames_of
+from care_kb.geometry import WORLD_UP, cross3, dot3, norm3, perpendicular, rodrigues, yaw_of
+from care_kb.kb import CARE
 
 Array = np.ndarray
 _UP = (0.0, 0.0, 1.0)
@@ -96,6 +98,50 @@ def rest_on(ctx: ActivityContext, args: Sequence[Any], commanded: Array, current
     drop = float(ctx.pose(obj.name)[2, 3] - (commanded @ grip(ctx, obj.name, current))[2, 3])
     if drop > allowed:
         out[2, 3] += drop - allowed
+    return out
+
+
+def _arm_base(ctx: ActivityContext) -> Array:
+    """The acting arm's base frame (the world's first manipulator), read once."""
+    def read() -> Array:
+        arms = ctx.kb.instances(CARE.Manipulator)
+        return ctx.kb.pose(arms[0]) if arms else np.eye(4)
+    base: Array = ctx.class_data("", "arm_base", read)
+    return base
+
+
+def preferred_ring(ctx: ActivityContext, obj: ObjectArg, point: Any, here: Array
+                   ) -> tuple[Ring | None, Array]:
+    """The ring of spots preferred for putting ``obj`` down (``care_kb.activity.spot_reach``)
+    at the support's height under ``here``, and the arm's base; cached per height and heading."""
+    base = _arm_base(ctx)
+    z = round(float(as_point(point, ctx, here)[2]), 3)
+    frames = ctx.class_data(obj.name, "spot_frames", lambda: spot_frames_of(ctx.kb, obj.name))
+    heading = 0.0
+    if not frames.symmetric:
+        bearing = math.atan2(here[1] - base[1, 3], here[0] - base[0, 3])
+        heading = round((yaw_of(ctx.pose(obj.name)) - bearing) / HEADING_BUCKET) * HEADING_BUCKET
+    ring = ctx.class_data(obj.name, f"spot_ring:{z}:{heading:.3f}",
+                          lambda: ring_for(frames, str(ctx.kb_class_of(obj.name)), base, z, heading))
+    return ring, base
+
+
+@REGISTRY.geometric("prefer_reachable_spot")
+def prefer_reachable_spot(ctx: ActivityContext, args: Sequence[Any], commanded: Array,
+                          current: Array) -> Array:
+    """A put-down biased toward spots from which the next likely action on the object (grasp
+    it again; pour into it) stays reachable (thesis 7: the pouring frame reachable): the
+    carried object's commanded spot is shifted toward the ring of such spots, by at most half
+    the commanded motion, never against the command (``spot_reach.spot_bias``)."""
+    obj, point = args
+    assert isinstance(obj, ObjectArg)
+    out = np.array(commanded, dtype=float)
+    if ctx.held() != obj.name:
+        return out
+    here = ctx.pose(obj.name)[:3, 3]
+    there = (commanded @ grip(ctx, obj.name, current))[:3, 3]
+    ring, base = preferred_ring(ctx, obj, point, here)
+    out[:2, 3] += spot_bias(ring, base[:2, 3], here, there)
     return out
 
 

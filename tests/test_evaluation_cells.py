@@ -10,9 +10,11 @@ import pytest
 from care_kb.evaluation.cells import cells, line, main
 
 
-def _trial(seed: int, success: bool, seconds: float, ik: int, operator: str = "bci") -> dict:
+def _trial(seed: int, success: bool, seconds: float, ik: int, operator: str = "bci",
+           knocked: list[str] | None = None) -> dict:
+    judge = {} if knocked is None else {"knocked_off": knocked}
     return {"operator": operator, "task": "pour", "mode": "shared", "seed": seed,
-            "success": success, "seconds": seconds, "ik_failures": ik}
+            "success": success, "seconds": seconds, "ik_failures": ik, "judge": judge}
 
 
 def test_a_cell_by_hand() -> None:
@@ -26,8 +28,20 @@ def test_a_cell_by_hand() -> None:
     assert bci["failed_seeds"] == [3]
     low, high = bci["wilson"]
     assert low == pytest.approx(0.2077, abs=1e-3) and high == pytest.approx(0.9385, abs=1e-3)
-    assert line(bci) == "bci      pour       shared 2/3 (67 %, 21–94 %) med 25.0 s  ik/step 3.56 %  fails 3"
+    assert bci["knocked_off_trials"] is None  # a study from before the judges watched
+    assert line(bci) == ("bci      pour       shared 2/3 (67 %, 21–94 %) med 25.0 s  ik/step 3.56 %  "
+                         "knocked –  fails 3")
     assert careful["failed_seeds"] == [] and line(careful).endswith("fails")
+
+
+def test_the_knocked_off_column_counts_trials_not_objects() -> None:
+    trials = [_trial(1, True, 20.0, 0, knocked=[]), _trial(2, False, 90.0, 0, knocked=["bowl", "desk"]),
+              _trial(3, True, 30.0, 0, knocked=["bowl"]), _trial(4, True, 30.0, 0, knocked=[])]
+    (cell,) = cells(trials)
+    assert cell["knocked_off_trials"] == 2
+    assert "  knocked 2  fails 2" in line(cell)
+    (clean,) = cells([_trial(1, True, 20.0, 0, knocked=[])])
+    assert clean["knocked_off_trials"] == 0 and "  knocked 0  " in line(clean)
 
 
 def test_a_file_that_is_not_a_study_is_refused_in_one_line(tmp_path: Path,

@@ -5,7 +5,10 @@ BENCHMARKS quote.
 
 Per cell: successes with the Wilson 95 % interval, the median completion time of the successes
 (simulated s), the mean over its trials of the fraction of control steps with an IK failure
-(issue 18's "≤ 1 % of a trial's steps"), and every failing trial seed (the seed reproduces it).
+(issue 18's "≤ 1 % of a trial's steps"), how many trials knocked an object off its support or
+tipped it (issue 18's "no object knocked off its support in any trial": the judge's
+``knocked_off``; "–" for a study from before it was measured), and every failing trial seed (the
+seed reproduces it).
 """
 
 from __future__ import annotations
@@ -38,18 +41,29 @@ def cells(trials: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "median_seconds": statistics.median(t["seconds"] for t in wins) if wins else None,
             "ik_failure_fraction": statistics.fmean(
                 t["ik_failures"] / max(1.0, t["seconds"] / DT) for t in group),
+            "knocked_off_trials": knocked_off_trials(group),
             "failed_seeds": [t["seed"] for t in group if not t["success"]],
         })
     return out
 
 
+def knocked_off_trials(group: Sequence[dict[str, Any]]) -> int | None:
+    """The trials whose judge saw an object knocked off (None: no trial's judge watched)."""
+    watched = [t for t in group if "knocked_off" in (t.get("judge") or {})]
+    if not watched:
+        return None
+    return sum(1 for t in watched if t["judge"]["knocked_off"])
+
+
 def line(cell: dict[str, Any]) -> str:
     low, high = cell["wilson"]
     median = "–" if cell["median_seconds"] is None else f"{cell['median_seconds']:.1f} s"
+    knocked = cell.get("knocked_off_trials")
     return (f"{cell['operator']:8s} {cell['task']:10s} {cell['mode']:6s} "
             f"{cell['successes']}/{cell['trials']} ({100 * cell['successes'] / cell['trials']:.0f} %, "
             f"{100 * low:.0f}–{100 * high:.0f} %) med {median}  "
             f"ik/step {100 * cell['ik_failure_fraction']:.2f} %  "
+            f"knocked {'–' if knocked is None else knocked}  "
             f"fails {' '.join(str(s) for s in cell['failed_seeds'])}").rstrip()
 
 

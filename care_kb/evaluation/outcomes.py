@@ -37,9 +37,9 @@ import numpy as np
 from care_kb.control.tasks import GLASS, PLACED_WITHIN, pick_place_spot
 from care_kb.errors import UserError
 from care_kb.geometry import tilt_angle
-from care_kb.kb import CARE, KnowledgeBase
+from care_kb.kb import CARE, WORLD, KnowledgeBase
 from care_kb.kb.placement import class_value, roi_plane
-from care_kb.sim.world_facts import resting_on, supports_of
+from care_kb.sim.world_facts import TIPPED_ANGLE, floor_of, resting_on, supports_of
 
 from .coverage import CoverageGrid
 
@@ -91,10 +91,13 @@ class Judge:
     dt = 0.01
     steps = 0
     done_at: float | None = None
+    knocks: KnockWatch | None = None
 
     def __call__(self, kb: KnowledgeBase, sim: Any) -> bool:
         self.steps += 1
         self.update(sim)
+        if self.knocks is not None:
+            self.knocks.update(sim)
         now = self.steps * self.dt
         if not self.verdict(sim):
             self.done_at = None
@@ -110,8 +113,55 @@ class Judge:
         raise NotImplementedError
 
     def details(self) -> dict[str, Any]:
-        """What the judge saw, for results.json."""
+        """What the judge saw, for results.json: the task's own figures and, when watched
+        (:func:`judge_for`), the objects knocked off their supports."""
+        out = self.task_details()
+        if self.knocks is not None:
+            out["knocked_off"] = self.knocks.knocked_off()
+        return out
+
+    def task_details(self) -> dict[str, Any]:
+        """The task's own figures."""
         return {}
+
+
+MOVED: dict[str, tuple[str, ...]] = {"pick-place": ("bottle",), "pour": ("bottle",), "wipe": ("wiper",),
+                                     "drawer": ("drawer",)}
+"""The objects each task moves: every other one should stay on its support, upright."""
+
+
+class KnockWatch:
+    """Issue 18's "no object knocked off its support in any trial", as its own figure: the
+    objects other than those the task moves that stood on a support (or the floor) at the start
+    and, at the end of the trial, no longer rest on that support, or were tipped past
+    ``world_facts.TIPPED_ANGLE`` at any step (the read-back's own ``tipped``). Read from the
+    simulator's poses every step (``update``), as the judges are."""
+
+    def __init__(self, kb: KnowledgeBase, moved: tuple[str, ...] = ()) -> None:
+        self.planes = supports_of(kb)
+        self.floor = floor_of(kb)
+        self.start: dict[str, str] = {}
+        for name in kb.instances(CARE.Object):
+            if name in moved or kb.graph.value(WORLD[name], CARE.pose) is None:
+                continue
+            support = resting_on(kb.pose(name), self.planes, self.floor)
+            if support is not None and support != name:
+                self.start[name] = support
+        self.last: dict[str, str | None] = dict(self.start)
+        self.tipped: set[str] = set()
+
+    def update(self, sim: Any) -> None:
+        objects = sim.objects
+        for name in self.start:
+            if name in objects:
+                T = sim.object_pose(name)
+                if tilt_angle(T) > TIPPED_ANGLE:
+                    self.tipped.add(name)
+                self.last[name] = resting_on(T, self.planes, self.floor)
+
+    def knocked_off(self) -> list[str]:
+        """The watched objects off their starting support, or tipped, sorted."""
+        return sorted(n for n, s in self.start.items() if n in self.tipped or self.last[n] != s)
 
 
 def _upright(T: Array) -> bool:
@@ -148,7 +198,7 @@ class PickPlaceJudge(Judge):
         self.miss = float(np.linalg.norm(T[:2, 3] - self.spot[:2]))
         return _upright(T) and self.rests(T) and self.miss <= PLACE_TOLERANCE
 
-    def details(self) -> dict[str, Any]:
+    def task_details(self) -> dict[str, Any]:
         return {"held": self.held, "distance_to_spot": None if math.isinf(self.miss) else round(self.miss, 4)}
 
 
@@ -199,7 +249,7 @@ class PourJudge(Judge):
         return (_upright(source) and resting_on(source, self.planes, None) is not None
                 and resting_on(sim.object_pose(self.target), self.planes, None) is not None)
 
-    def details(self) -> dict[str, Any]:
+    def task_details(self) -> dict[str, Any]:
         inside, spilled, left = self.amounts()
         ml = 1e6
         return {"poured_ml": round(inside * ml, 1), "spilled_ml": round(spilled * ml, 1),
@@ -314,7 +364,7 @@ class WipeJudge(Judge):
         T = sim.object_pose("wiper")
         return _upright(T) and self.rests(T)
 
-    def details(self) -> dict[str, Any]:
+    def task_details(self) -> dict[str, Any]:
         # thesis 5.3: how flat the edge lay on the glass (0°: flat), over the steps in contact
         skew = [round(math.degrees(v), 2) for v in (float(np.median(self.skews)), self.skews[-1])] \
             if self.skews else [None, None]
@@ -356,7 +406,7 @@ class DrawerJudge(Judge):
     def verdict(self, sim: Any) -> bool:
         return self.held and sim.bound is None and self.slide >= OPEN_FRACTION * self.travel
 
-    def details(self) -> dict[str, Any]:
+    def task_details(self) -> dict[str, Any]:
         return {"held": self.held, "slide": round(self.slide, 4), "travel": round(self.travel, 4)}
 
 
@@ -366,8 +416,11 @@ JUDGES: dict[str, Callable[[KnowledgeBase], Judge]] = {
 
 
 def judge_for(task: str, kb: KnowledgeBase) -> Judge:
-    """A fresh judge for one trial of ``task`` in the world ``kb`` as it stands before the trial."""
+    """A fresh judge for one trial of ``task`` in the world ``kb`` as it stands before the trial,
+    watching the objects the task does not move (:class:`KnockWatch`)."""
     try:
-        return JUDGES[task](kb)
+        judge = JUDGES[task](kb)
     except KeyError:
         raise UserError(f"no judge for task {task!r}; expected one of: {', '.join(JUDGES)}") from None
+    judge.knocks = KnockWatch(kb, MOVED[task])
+    return judge

@@ -156,6 +156,23 @@ def failures_table(results: Sequence[TrialResult]) -> str:
     return "\n".join(lines)
 
 
+def knocked_table(results: Sequence[TrialResult]) -> str:
+    """Per operator, task and mode: the trials in which an object the task does not move was
+    knocked off its support or tipped (the judge's ``knocked_off``), with their seeds."""
+    lines = ["| operator | task | mode | trials with an object knocked off | seeds (objects) |",
+             "|---|---|---|---|---|"]
+    cells: dict[tuple[str, str, str], list[TrialResult]] = {}
+    for r in results:
+        cells.setdefault((r.operator, r.task, r.mode), []).append(r)
+    for (operator, task, mode), group in cells.items():
+        watched = [r for r in group if "knocked_off" in r.judge]
+        hit = [r for r in watched if r.judge["knocked_off"]]
+        count = f"{len(hit)}/{len(watched)}" if watched else "–"
+        seeds = ", ".join(f"{r.seed} ({', '.join(r.judge['knocked_off'])})" for r in hit) or "–"
+        lines.append(f"| {operator} | {task} | {mode} | {count} | {seeds} |")
+    return "\n".join(lines)
+
+
 def success_cell(successes: int, n: int) -> str:
     """``18/20 (90 %; 70–97 %)``: the count, the rate and its Wilson 95 % interval."""
     if n == 0:
@@ -277,6 +294,14 @@ def markdown(
         "## Failed trials",
         "",
         failures_table(results),
+        "",
+        "## Objects knocked off their supports",
+        "",
+        "An object the task does not move (the bowl, the window, the night stand) that ended the "
+        "trial off the support it stood on, or was tipped past 30° at any step "
+        "(`care_kb.evaluation.outcomes.KnockWatch`).",
+        "",
+        knocked_table(results),
         "",
     ]
     if figures:

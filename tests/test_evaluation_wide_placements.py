@@ -105,16 +105,54 @@ def _pouring(condition: str, p: Placement) -> None:
     assert KIN["pouring"].is_reachable(grasp)
 
 
+TABLE = (0.80, 0.80)  # the table's top, from its corner frame (x 0.35-1.15, y -0.40-0.40 in the scene)
+STEEP_PANE_DISTANCE = (0.55, 0.85)  # the 45-90° bands: the pane's centre from the base axis (m)
+STEEP_FACING = (-30.0, 30.0)  # its glass turned this far from facing the arm (deg)
+
+
 def _wiping(condition: str, p: Placement) -> None:
     window, wiper = p.pose("window"), p.pose("wiper")
     band = (0.0, 45.0) if condition.endswith("-0-45") else (45.0, 90.0)
     turn = _yaw_deg(window) * (1.0 if "-ccw-" in condition else -1.0)
     assert band[0] - 0.01 <= turn <= band[1] + 0.01
     assert -90.01 <= _yaw_deg(wiper) <= 90.01
-    for name, pose in (("window", window), ("wiper", wiper)):  # on the table, x 0.35-1.15, y -0.40-0.40
-        assert _inside_region("wiping", name, pose, (0.35, 1.15), (-0.40, 0.40)), name
+    steep = band[0] == 45.0
+    assert ("table" in p.poses) == steep  # only a steep window moves the table
+    corner = p.pose("table")[:2, 3] if steep else np.array([0.35, -0.40])
+    region = ((corner[0], corner[0] + TABLE[0]), (corner[1], corner[1] + TABLE[1]))
+    for name, pose in (("window", window), ("wiper", wiper)):  # on the table, wherever it stands
+        assert _inside_region("wiping", name, pose, *region), name
         assert _clear_of_the_hand_at_start("wiping", name, pose), name
     assert KIN["wiping"].is_reachable(wiper @ KBS["wiping"].grasps("wiper")[0].frame)
+    if steep:
+        _steep_window(window, wiper, corner)
+
+
+def _steep_window(window: np.ndarray, wiper: np.ndarray, corner: np.ndarray) -> None:
+    """A window turned 45-90°: its pane's centre 0.55-0.85 m from the base axis, the glass (the
+    window's -x face) within 30° of facing the arm, the wiper within 45° of its heading, the
+    moved table's near edge at least 0.35 m from the base axis, and the hand reaching the glass's
+    four corners of the wiping path with the wiper flat on it."""
+    centre = (window @ np.array([-0.01, 0.0, 0.25, 1.0]))[:2]
+    distance = float(np.linalg.norm(centre))
+    assert STEEP_PANE_DISTANCE[0] - 1e-3 <= distance <= STEEP_PANE_DISTANCE[1] + 1e-3
+    glass_normal, to_base = -window[:2, 0], -centre / distance
+    facing = math.degrees(math.acos(float(np.clip(glass_normal @ to_base, -1.0, 1.0))))
+    assert facing <= STEEP_FACING[1] + 0.05
+    assert abs(_yaw_deg(wiper) - _yaw_deg(window)) <= 45.01
+    nearest = np.clip(np.zeros(2), corner, corner + np.array(TABLE))  # the table's point nearest the axis
+    assert float(np.linalg.norm(nearest)) >= 0.35 - 1e-3
+    kb = KBS["wiping"]
+    roi, tool = kb.roi("window"), kb.relative_pose("wiper", CARE.toolframe)
+    grasp = kb.grasps("wiper")[0].frame
+    assert roi is not None and tool is not None
+    for u in (0.14, 0.86):  # the outer columns, at 20 % and 80 % of the glass's height
+        for v in (0.2, 0.8):
+            point = (window @ np.append(roi[0] + u * (roi[1] - roi[0]) + v * (roi[2] - roi[0]), 1.0))[:3]
+            held = np.eye(4)
+            held[:3, :3] = window[:3, :3]  # the wiper turned like the window: its edge flat on the glass
+            held[:3, 3] = point - window[:3, :3] @ tool[:3, 3]
+            assert KIN["wiping"].is_reachable(held @ grasp), (u, v)
 
 
 def _drawer(condition: str, p: Placement) -> None:
@@ -165,6 +203,28 @@ def test_deterministic_per_seed_whatever_the_set(task: str) -> None:
     assert via_all.variant == variants(task, "all")[seed % len(variants(task, "all"))]
     if via_all.variant in wide:
         assert via_all.poses == placement_for(task, seed, variant=via_all.variant).poses
+
+
+@pytest.mark.parametrize("condition", ["wide-window-ccw-45-90", "wide-window-cw-45-90"])
+def test_the_steep_windows_are_drawn_up_to_90_degrees(condition: str) -> None:
+    """Issue 18 item 3: over many draws the window's turn spans its band up to 90°, and every
+    placement passes the checks above (ranges, the table, reach of the glass's corners)."""
+    drawn = [placement_for("wipe", seed, variant=condition) for seed in range(16)]
+    turns = [abs(_yaw_deg(p.pose("window"))) for p in drawn]
+    assert max(turns) >= 80.0 and min(turns) <= 55.0
+    for p in drawn:
+        _wiping(condition, p)
+
+
+@pytest.mark.parametrize("condition", list(DRAWER_RANGES))
+def test_the_night_stand_is_drawn_over_its_whole_band(condition: str) -> None:
+    """The night stand turned up to ±60° at bearings up to ±40° is drawn, not cut away by the
+    reach checks: over 40 seeds the drawn values come within 5° of their band's ends."""
+    (_, (b_lo, b_hi), (t_lo, t_hi)) = DRAWER_RANGES[condition]
+    drawn = [placement_for("drawer", seed, variant=condition).params for seed in range(40)]
+    bearings, turns = [d["bearing_deg"] for d in drawn], [d["turn_deg"] for d in drawn]
+    assert min(bearings) <= b_lo + 5.0 and max(bearings) >= b_hi - 5.0
+    assert min(turns) <= t_lo + 5.0 and max(turns) >= t_hi - 5.0
 
 
 def test_the_hand_check_by_hand() -> None:

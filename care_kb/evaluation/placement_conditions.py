@@ -89,10 +89,8 @@ or far apart, either in front, its direction up to 60° off the line of sight.""
 
 WIDE_WIPING: dict[str, Any] = {
     "scene": "wiping",
-    # The 45-90° bands are defined below but not drawn: no placement of seed 1 in 4000 draws
-    # keeps the pane-wiping path (tasks.wipe_path: four columns, 20-80 % of the glass's height)
-    # within the arm's reach at every corner.
-    "variants": ("wide-window-ccw-0-45", "wide-window-cw-0-45"),
+    "variants": ("wide-window-ccw-0-45", "wide-window-cw-0-45", "wide-window-ccw-45-90",
+                 "wide-window-cw-45-90"),
     "window_x": (0.35, 1.15),     # the table (x 0.35-1.15, y -0.40-0.40), cut to where each
     "window_y": (-0.40, 0.40),    # object's footprint, turned as drawn, fits 4 cm from its edges
     "wiper_x": (0.35, 1.15),
@@ -101,13 +99,21 @@ WIDE_WIPING: dict[str, Any] = {
     "wiper_yaw_deg": (-90.0, 90.0),
     "max_relative_yaw_deg": 180.0,  # no limit: shared mode turns the edge flat on the glass
     "wide-window-ccw-0-45": {"window_yaw_deg": (0.0, 45.0)},
-    "wide-window-ccw-45-90": {"window_yaw_deg": (45.0, 90.0)},
+    # Turned 45-90°, the far end of the 0.6 m pane is out of reach anywhere on the scene's table
+    # (no draw of seed 1 in 4000 reached the pane-wiping path): the table is moved, with the
+    # window and the wiper on it, so that the pane's centre is pane_distance from the arm's base
+    # axis at a bearing from which the glass is turned facing_deg from facing the arm; the wiper
+    # within 45° of the window's heading (shared mode carries it to the glass as it was picked).
+    "wide-window-ccw-45-90": {"window_yaw_deg": (45.0, 90.0), "pane_distance": (0.55, 0.85),
+                              "facing_deg": (-30.0, 30.0), "max_relative_yaw_deg": 45.0},
     "wide-window-cw-0-45": {"window_yaw_deg": (0.0, 45.0)},
-    "wide-window-cw-45-90": {"window_yaw_deg": (45.0, 90.0)},
+    "wide-window-cw-45-90": {"window_yaw_deg": (45.0, 90.0), "pane_distance": (0.55, 0.85),
+                             "facing_deg": (-30.0, 30.0), "max_relative_yaw_deg": 45.0},
 }
-"""Wide wiping: the window turned up to 45° either way, the wiper anywhere on the table turned
-up to 90° either way. The 45–90° bands (reported on their own when drawn) are out of the arm's
-reach for the whole pane-wiping path and are not in the set."""
+"""Wide wiping: the window turned up to 90° either way, the wiper anywhere on the table turned
+up to 90° either way. In the 45–90° bands the table itself is moved (translated, the window and
+the wiper where they were drawn on it) so that the glass faces the arm within 45°: on the
+scene's table the pane's far end is out of reach."""
 
 WIDE_DRAWER: dict[str, Any] = {
     "scene": "drawer",

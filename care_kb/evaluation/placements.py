@@ -83,6 +83,15 @@ there is pressed at the first step and the arm is held (``contact_hold``) from t
 START_BAND = 0.03
 """Half-height (m) of that volume about the hand's start height (1.0 m): the window's pane
 (up to 1.22 m) reaches it, a bottle (0.96 m) standing below the hand does not."""
+TABLE_FROM_BASE = 0.35
+"""Gap (m) kept between a moved table's footprint and the arm's base axis: the shipped wiping
+scene's, whose table's near edge is 0.35 m from it, clear of the arm's first links (the table
+top, at 0.72 m, is above the base)."""
+WIPER_DRAWS = 20
+"""Draws of the wiper on a moved table before the whole placement is drawn again."""
+WIPER_REACH = (0.40, 0.85)
+"""The wiper's frame, on a moved table, this far (m) from the base axis: a cheap test before
+the IK, which decides."""
 DECIMALS = 4
 """Sampled values are rounded to 0.1 mm / 0.1 mrad before they are checked and reported."""
 
@@ -315,6 +324,8 @@ def _wiping(world: _World, rng: np.random.Generator, variant: str) -> Any:
                   for name, yaw in (("window", window_yaw), ("wiper", wiper_yaw))}
         if any(r[0] > r[1] for b in bounds.values() for r in b):
             return None
+    if "facing_deg" in spec:
+        return _steep_wiping(world, rng, spec, bounds, window_yaw, wiper_yaw)
     poses = {
         "window": _rounded((_uniform(rng, bounds["window"][0]), _uniform(rng, bounds["window"][1]),
                             float(kb.pose("window")[2, 3]), math.radians(window_yaw))),
@@ -327,10 +338,79 @@ def _wiping(world: _World, rng: np.random.Generator, variant: str) -> Any:
         return None
     if not world.clear(fps, ["window", "wiper"], "table") or not world.clear_of_arm_at_start(fps):
         return None
-    shared, direct = (wiping_frames(kb, wiper, window, aligned) for aligned in (False, True))
+    return _wiping_reached(world, poses, {"window_yaw_deg": window_yaw, "wiper_yaw_deg": wiper_yaw})
+
+
+def _wiping_reached(world: _World, poses: dict[str, tuple[float, float, float, float]],
+                    params: dict[str, float]) -> Any:
+    """``(poses, params)`` when the wipe's key frames and paths are reached, else None."""
+    window, wiper = pose_at(*poses["window"]), pose_at(*poses["wiper"])
+    shared, direct = (wiping_frames(world.kb, wiper, window, aligned) for aligned in (False, True))
     if not world.reachable([*shared[1:7], *direct[3:7]], [shared, direct]):
         return None
-    return poses, {"window_yaw_deg": window_yaw, "wiper_yaw_deg": wiper_yaw}
+    return poses, params
+
+
+def _steep_wiping(world: _World, rng: np.random.Generator, spec: Mapping[str, Any],
+                  bounds: Mapping[str, tuple[Range, Range]], window_yaw: float, wiper_yaw: float) -> Any:
+    """A window turned 45–90°: drawn on the table, the table moved with it
+    (:func:`_table_moved`), then the wiper drawn on the moved table where it fits, clear of the
+    window and within :data:`WIPER_REACH` of the base axis (up to :data:`WIPER_DRAWS` draws)."""
+    kb = world.kb
+    window0 = pose_at(_uniform(rng, bounds["window"][0]), _uniform(rng, bounds["window"][1]),
+                      float(kb.pose("window")[2, 3]), math.radians(window_yaw))
+    if not world.on_support(world.footprint("window", window0), "table"):
+        return None
+    moved = _table_moved(world, rng, spec, window0)
+    if moved is None:
+        return None
+    shift, params = moved
+    base = world.base[:2, 3]
+    for _ in range(WIPER_DRAWS):
+        wiper0 = pose_at(_uniform(rng, bounds["wiper"][0]), _uniform(rng, bounds["wiper"][1]),
+                         float(kb.pose("wiper")[2, 3]), math.radians(wiper_yaw))
+        fps0 = [world.footprint("window", window0), world.footprint("wiper", wiper0)]
+        reach = float(np.linalg.norm(wiper0[:2, 3] + shift - base))
+        if (WIPER_REACH[0] <= reach <= WIPER_REACH[1] and world.on_support(fps0[1], "table")
+                and world.clear(fps0, ["window", "wiper"], "table")):
+            break
+    else:
+        return None
+    table = kb.pose("table")
+    poses = {name: _rounded((T[0, 3] + shift[0], T[1, 3] + shift[1], T[2, 3], math.atan2(T[1, 0], T[0, 0])))
+             for name, T in (("window", window0), ("wiper", wiper0), ("table", table))}
+    fps = [world.footprint(name, pose_at(*poses[name])) for name in ("window", "wiper")]
+    if not world.clear_of_arm_at_start(fps):
+        return None
+    return _wiping_reached(world, poses, {"window_yaw_deg": window_yaw, "wiper_yaw_deg": wiper_yaw,
+                                          **params})
+
+
+def _table_moved(world: _World, rng: np.random.Generator, spec: Mapping[str, Any], window: Array
+                 ) -> tuple[Array, dict[str, float]] | None:
+    """The shift (m, world xy) of the table and all on it that puts the window's pane centre
+    ``pane_distance`` from the arm's base axis, at the bearing from which its glass is turned
+    ``facing_deg`` from facing the arm; None when the table would come within
+    :data:`TABLE_FROM_BASE` of the base axis. A window turned 45–90° on the scene's table
+    (x 0.35–1.15, y ±0.40) has the far end of its 0.6 m pane out of the arm's reach."""
+    distance = _uniform(rng, spec["pane_distance"])
+    facing = math.radians(_uniform(rng, spec["facing_deg"]))
+    yaw = math.atan2(window[1, 0], window[0, 0])
+    bearing = yaw + facing  # the glass faces −x of the window: toward the base from bearing = yaw
+    roi = world.kb.roi("window")
+    assert roi is not None
+    centre = (window @ np.append(0.5 * (roi[1] + roi[2]), 1.0))[:2]
+    base = world.base[:2, 3]
+    shift = base + distance * np.array([math.cos(bearing), math.sin(bearing)]) - centre
+    table = world.kb.pose("table").copy()
+    table[:2, 3] += shift
+    axis = Footprint("base axis", "circle", (float(base[0]), float(base[1])), 0.0,
+                     (TABLE_FROM_BASE, TABLE_FROM_BASE), (0.0, 2.0))
+    if world.footprint("table", table).overlaps(axis):
+        return None
+    return shift, {"pane_distance": distance, "facing_deg": round(math.degrees(facing), 4),
+                   "table_shift_x": round(float(shift[0]), DECIMALS),
+                   "table_shift_y": round(float(shift[1]), DECIMALS)}
 
 
 # ---------------------------------------------------------------------------- drawer

@@ -130,8 +130,9 @@ def _wiping(condition: str, p: Placement) -> None:
 
 def _steep_window(window: np.ndarray, wiper: np.ndarray, corner: np.ndarray) -> None:
     """A window turned 45-90°: its pane's centre 0.55-0.85 m from the base axis, the glass (the
-    window's -x face) within 30° of facing the arm, the wiper within 45° of its heading, the
-    moved table's near edge at least 0.35 m from the base axis, and the hand reaching the glass's
+    window's -x face) within 30° of facing the arm, the wiper within 45° of its heading and not
+    behind the pane (10 cm in front of the glass or beyond an end), the moved table's near edge
+    at least 0.30 m from the base axis, and the hand reaching the glass's
     four corners of the wiping path with the wiper flat on it."""
     centre = (window @ np.array([-0.01, 0.0, 0.25, 1.0]))[:2]
     distance = float(np.linalg.norm(centre))
@@ -140,8 +141,10 @@ def _steep_window(window: np.ndarray, wiper: np.ndarray, corner: np.ndarray) -> 
     facing = math.degrees(math.acos(float(np.clip(glass_normal @ to_base, -1.0, 1.0))))
     assert facing <= STEEP_FACING[1] + 0.05
     assert abs(_yaw_deg(wiper) - _yaw_deg(window)) <= 45.01
+    d = wiper[:2, 3] - window[:2, 3]  # not behind the pane: 10 cm in front of it, or 10 cm beyond an end
+    assert float(d @ glass_normal) >= 0.10 - 1e-3 or abs(float(d @ window[:2, 1])) >= 0.30 + 0.10 - 1e-3
     nearest = np.clip(np.zeros(2), corner, corner + np.array(TABLE))  # the table's point nearest the axis
-    assert float(np.linalg.norm(nearest)) >= 0.35 - 1e-3
+    assert float(np.linalg.norm(nearest)) >= 0.30 - 1e-3
     kb = KBS["wiping"]
     roi, tool = kb.roi("window"), kb.relative_pose("wiper", CARE.toolframe)
     grasp = kb.grasps("wiper")[0].frame
@@ -211,7 +214,7 @@ def test_the_steep_windows_are_drawn_up_to_90_degrees(condition: str) -> None:
     placement passes the checks above (ranges, the table, reach of the glass's corners)."""
     drawn = [placement_for("wipe", seed, variant=condition) for seed in range(16)]
     turns = [abs(_yaw_deg(p.pose("window"))) for p in drawn]
-    assert max(turns) >= 80.0 and min(turns) <= 55.0
+    assert max(turns) >= 85.0 and max(turns) - min(turns) >= 15.0  # the turn is drawn once per placement
     for p in drawn:
         _wiping(condition, p)
 

@@ -103,12 +103,16 @@ WIDE_WIPING: dict[str, Any] = {
     # (no draw of seed 1 in 4000 reached the pane-wiping path): the table is moved, with the
     # window and the wiper on it, so that the pane's centre is pane_distance from the arm's base
     # axis at a bearing from which the glass is turned facing_deg from facing the arm; the wiper
-    # within 45° of the window's heading (shared mode carries it to the glass as it was picked).
+    # within 45° of the window's heading (shared mode carries it to the glass as it was picked);
+    # the window in the half of the table its glass faces. The turn is drawn once per placement
+    # (placements._wiping), the rest until the arm reaches it.
     "wide-window-ccw-45-90": {"window_yaw_deg": (45.0, 90.0), "pane_distance": (0.55, 0.85),
-                              "facing_deg": (-30.0, 30.0), "max_relative_yaw_deg": 45.0},
+                              "facing_deg": (-30.0, 30.0), "max_relative_yaw_deg": 45.0,
+                              "window_x": (0.35, 0.75), "window_y": (-0.40, 0.0)},
     "wide-window-cw-0-45": {"window_yaw_deg": (0.0, 45.0)},
     "wide-window-cw-45-90": {"window_yaw_deg": (45.0, 90.0), "pane_distance": (0.55, 0.85),
-                             "facing_deg": (-30.0, 30.0), "max_relative_yaw_deg": 45.0},
+                             "facing_deg": (-30.0, 30.0), "max_relative_yaw_deg": 45.0,
+                             "window_x": (0.35, 0.75), "window_y": (0.0, 0.40)},
 }
 """Wide wiping: the window turned up to 90° either way, the wiper anywhere on the table turned
 up to 90° either way. In the 45–90° bands the table itself is moved (translated, the window and

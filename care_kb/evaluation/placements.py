@@ -69,7 +69,8 @@ Range = tuple[float, float]
 
 MAX_ATTEMPTS = 4000
 """Draws before giving up on a seed (never reached: the standard ranges need up to ~25, the wide
-ones up to ~600 in 40 seeds per condition, the steep windows the most)."""
+ones up to ~700 in 40 seeds per condition, the steep windows the most: 370 / 687 for the 45-90°
+bands ccw / cw over seeds 0-39)."""
 CLEARANCE = 0.03
 """Gap (m) kept between the footprints of objects on the same support."""
 EDGE_MARGIN = 0.04
@@ -83,15 +84,20 @@ there is pressed at the first step and the arm is held (``contact_hold``) from t
 START_BAND = 0.03
 """Half-height (m) of that volume about the hand's start height (1.0 m): the window's pane
 (up to 1.22 m) reaches it, a bottle (0.96 m) standing below the hand does not."""
-TABLE_FROM_BASE = 0.35
-"""Gap (m) kept between a moved table's footprint and the arm's base axis: the shipped wiping
-scene's, whose table's near edge is 0.35 m from it, clear of the arm's first links (the table
-top, at 0.72 m, is above the base)."""
+TABLE_FROM_BASE = 0.30
+"""Gap (m) kept between a moved table's footprint and the arm's base axis: the pouring scene's
+desk's (its near edge 0.30 m from it), clear of the arm's first links (a table top, at 0.72 m,
+is above the base)."""
 WIPER_DRAWS = 20
 """Draws of the wiper on a moved table before the whole placement is drawn again."""
 WIPER_REACH = (0.40, 0.85)
 """The wiper's frame, on a moved table, this far (m) from the base axis: a cheap test before
 the IK, which decides."""
+WIPER_IN_FRONT = 0.10
+WIPER_BESIDE = 0.10
+"""The wiper's frame at least this far (m) in front of a steep window's glass (on the arm's
+side) or beyond an end of its pane: behind the pane (which IK does not see) the arm pressed
+into the window reaching for it."""
 DECIMALS = 4
 """Sampled values are rounded to 0.1 mm / 0.1 mrad before they are checked and reported."""
 
@@ -167,8 +173,9 @@ def _cached_placement(family: str, seed: int, variant: str) -> Placement:
     world = _World.of(FAMILIES[family]["scene"])
     key = zlib.crc32(f"{family}/{variant}".encode())
     rng = np.random.default_rng(np.random.SeedSequence([seed, key]))
+    kept: dict[str, float] = {}  # what a condition draws once per placement, not per attempt
     for attempt in range(1, MAX_ATTEMPTS + 1):
-        candidate = sampler(world, rng, variant)
+        candidate = sampler(world, rng, variant, kept)
         if candidate is not None:
             poses, params = candidate
             return Placement(family, world.scene, seed, variant, poses, params, attempt)
@@ -271,12 +278,13 @@ def _upright(T: Array) -> tuple[float, float, float, float]:
     return _rounded((T[0, 3], T[1, 3], T[2, 3], math.atan2(T[1, 0], T[0, 0])))
 
 
-Sampler = Callable[[_World, np.random.Generator, str], Any]
-"""``(world, rng, variant) -> (poses, params)``, or None to draw again."""
+Sampler = Callable[[_World, np.random.Generator, str, dict[str, float]], Any]
+"""``(world, rng, variant, kept) -> (poses, params)``, or None to draw again; ``kept`` holds
+what a condition draws once per placement (the steep window's turn) across its attempts."""
 
 
 # -------------------------------------------------------------------------- pouring
-def _pouring(world: _World, rng: np.random.Generator, variant: str) -> Any:
+def _pouring(world: _World, rng: np.random.Generator, variant: str, kept: dict[str, float]) -> Any:
     spec = ranges("pouring", variant)
     variant = variant.removeprefix("wide-")
     mid = np.array([_uniform(rng, spec["midpoint_x"]), _uniform(rng, spec["midpoint_y"])])
@@ -310,11 +318,18 @@ def _pouring(world: _World, rng: np.random.Generator, variant: str) -> Any:
 
 
 # ---------------------------------------------------------------------------- wiping
-def _wiping(world: _World, rng: np.random.Generator, variant: str) -> Any:
+def _wiping(world: _World, rng: np.random.Generator, variant: str, kept: dict[str, float]) -> Any:
     spec = ranges("wiping", variant)
     sign = 1.0 if "window-ccw" in variant else -1.0
-    window_yaw = sign * _uniform(rng, spec["window_yaw_deg"])
-    wiper_yaw = _uniform(rng, spec["wiper_yaw_deg"])
+    if "facing_deg" in spec:  # a steep window: its turn drawn once, the rest until it is reached
+        if "window_yaw" not in kept:  # (else the kept turns crowd at 45°, where reach is easiest)
+            kept["window_yaw"] = sign * _uniform(rng, spec["window_yaw_deg"])
+        window_yaw = kept["window_yaw"]
+        limit, (lo, hi) = spec["max_relative_yaw_deg"], spec["wiper_yaw_deg"]
+        wiper_yaw = _uniform(rng, (max(lo, window_yaw - limit), min(hi, window_yaw + limit)))
+    else:
+        window_yaw = sign * _uniform(rng, spec["window_yaw_deg"])
+        wiper_yaw = _uniform(rng, spec["wiper_yaw_deg"])
     if abs(wiper_yaw - window_yaw) > spec["max_relative_yaw_deg"]:
         return None
     kb = world.kb
@@ -355,7 +370,8 @@ def _steep_wiping(world: _World, rng: np.random.Generator, spec: Mapping[str, An
                   bounds: Mapping[str, tuple[Range, Range]], window_yaw: float, wiper_yaw: float) -> Any:
     """A window turned 45–90°: drawn on the table, the table moved with it
     (:func:`_table_moved`), then the wiper drawn on the moved table where it fits, clear of the
-    window and within :data:`WIPER_REACH` of the base axis (up to :data:`WIPER_DRAWS` draws)."""
+    window, not behind its pane (:func:`_behind_the_pane`) and within :data:`WIPER_REACH` of
+    the base axis (up to :data:`WIPER_DRAWS` draws)."""
     kb = world.kb
     window0 = pose_at(_uniform(rng, bounds["window"][0]), _uniform(rng, bounds["window"][1]),
                       float(kb.pose("window")[2, 3]), math.radians(window_yaw))
@@ -371,8 +387,8 @@ def _steep_wiping(world: _World, rng: np.random.Generator, spec: Mapping[str, An
                          float(kb.pose("wiper")[2, 3]), math.radians(wiper_yaw))
         fps0 = [world.footprint("window", window0), world.footprint("wiper", wiper0)]
         reach = float(np.linalg.norm(wiper0[:2, 3] + shift - base))
-        if (WIPER_REACH[0] <= reach <= WIPER_REACH[1] and world.on_support(fps0[1], "table")
-                and world.clear(fps0, ["window", "wiper"], "table")):
+        if (WIPER_REACH[0] <= reach <= WIPER_REACH[1] and not _behind_the_pane(window0, wiper0)
+                and world.on_support(fps0[1], "table") and world.clear(fps0, ["window", "wiper"], "table")):
             break
     else:
         return None
@@ -384,6 +400,16 @@ def _steep_wiping(world: _World, rng: np.random.Generator, spec: Mapping[str, An
         return None
     return _wiping_reached(world, poses, {"window_yaw_deg": window_yaw, "wiper_yaw_deg": wiper_yaw,
                                           **params})
+
+
+def _behind_the_pane(window: Array, wiper: Array) -> bool:
+    """Whether the wiper lies behind the window's pane as the arm sees it: less than
+    :data:`WIPER_IN_FRONT` in front of the glass (the window's −x face) and less than
+    :data:`WIPER_BESIDE` beyond either end of the 0.6 m pane."""
+    d = wiper[:2, 3] - window[:2, 3]
+    in_front = float(d @ -window[:2, 0])
+    beside = abs(float(d @ window[:2, 1])) - 0.30
+    return in_front < WIPER_IN_FRONT and beside < WIPER_BESIDE
 
 
 def _table_moved(world: _World, rng: np.random.Generator, spec: Mapping[str, Any], window: Array
@@ -414,7 +440,7 @@ def _table_moved(world: _World, rng: np.random.Generator, spec: Mapping[str, Any
 
 
 # ---------------------------------------------------------------------------- drawer
-def _drawer(world: _World, rng: np.random.Generator, variant: str) -> Any:
+def _drawer(world: _World, rng: np.random.Generator, variant: str, kept: dict[str, float]) -> Any:
     spec = ranges("drawer", variant)
     distance = _uniform(rng, spec["distance"])
     bearing = math.radians(_uniform(rng, spec["bearing_deg"]))

@@ -217,6 +217,8 @@ def test_fixture_step_with_approach_never_passes_target(current, target, d, appr
 @given(points, points, st.lists(steps, min_size=1, max_size=40))
 @example(np.array([0.0, 0.0, 0.00390625]), np.array([0.0, 0.25, 0.0]),  # a CI draw: the first step
          [np.array([0.0, 0.25, 0.0]), np.array([0.0, 0.0, 0.25])])     # stops 61 µm short, arrived
+@example(np.array([0.0, 0.25, 5e-324]), np.array([0.0, 0.0, 0.0]),     # a CI draw 5e-324 m off the
+         [np.array([0.0, 0.0, 0.25])])                                # line: perpendicular, skipped
 def test_fixture_sequence_stays_on_segment(start, target, commands):
     # A user who keeps pushing towards the target (any sideways part, any size) moves along
     # the segment start -> target, gets monotonically closer and stops at the target.
@@ -226,7 +228,10 @@ def test_fixture_sequence_stays_on_segment(start, target, commands):
         gap = float(np.linalg.norm(target - p))
         if gap < ARRIVED:
             break  # arrived (no line to follow within ARRIVED): the next phase takes over
-        if d @ (target - p) < 0:
+        along = d @ (target - p)
+        if abs(along) <= 1e-12 * np.linalg.norm(d) * gap:
+            continue  # perpendicular to the line within rounding: neither toward nor away
+        if along < 0:
             d = -d
         new = fixture_step(p, target, d)
         assert on_segment(new, start, target, tol=1e-9)

@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 
+from care_kb.control.goal_task import goal_task
 from care_kb.control.pacing import MAX_RATE
 from care_kb.control.report import StepReport
 from care_kb.control.run import DEFAULT_RATE, RunSummary, run
@@ -50,6 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--input", default="auto", help="auto|keyboard|spacemouse|lsl|scripted|replay:FILE")
     parser.add_argument("--task", help=f"one of {', '.join(TASKS)} "
                         "(default: the scene's; alone, it picks its own scene)")
+    parser.add_argument("--goal", help="a PDDL goal instead of a task, e.g. \"(filled bowl water)\": "
+                        "the simulated person plans for it and carries out each action (shared mode)")
     parser.add_argument("--dof", default=None, help="xyz (default: rotations off) or xyzrpy")
     parser.add_argument("--gui", action="store_true", help="show the PyBullet GUI")
     parser.add_argument("--seconds", type=float, default=120.0, help="time limit (seconds of simulated time)")
@@ -82,6 +85,10 @@ def _validate(args: argparse.Namespace) -> tuple[str, str]:
         raise UserError(f"unknown mode {args.mode!r}; expected one of: {', '.join(MODES)}")
     if args.task is not None:
         task(args.task)  # unknown task → UserError with the valid ones
+    if args.goal is not None and (args.task is not None or args.mode != "shared"):
+        raise UserError("--goal is a task of its own, in shared mode: drop --task"
+                        if args.task is not None else "--goal runs in shared mode only (a direct-mode "
+                        "person for each planned action is not built yet)")
     # A task named alone runs in its own scene (``--task wipe`` means the wiping scene).
     default_scene = TASKS[args.task].scene if args.task else DEFAULT_SCENE
     scene = str(args.world) if args.world else (args.scene or default_scene)
@@ -174,6 +181,8 @@ def _main(args: argparse.Namespace) -> int:
     with ExitStack() as stack:
         session = stack.enter_context(
             Session.from_scene(scene, mode=args.mode, headless=headless, seed=args.seed, goals=goals))
+        if args.goal is not None:  # planned on the world as the session starts
+            the_task = goal_task(session.world, args.goal, scene)
         device = _device(the_task, session, args, headless)
         stack.callback(device.close)
         simulated = _is_simulated(device)

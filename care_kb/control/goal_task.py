@@ -1,0 +1,140 @@
+"""A task given as a goal: the simulated person plans for it and carries out each action.
+
+    task = goal_task(kb, "(filled bowl water)")           # teleop: --goal "(filled bowl water)"
+
+The person plans with the PDDL domain (unified-planning, pyperplan's A* with LM-cut: the
+shortest plan) from the world as it is when the task starts, and goes through the plan's
+actions one after the other the way the built-in tasks do (:mod:`care_kb.control.tasks`: the
+same sub-goals, aimed at what a person sees), through the same device interface:
+
+* ``pick o s``: level in front of ``o``, in to take it, lift;
+* ``pour src dst``: the mouth of ``src`` toward ``dst`` and on until they see the glass's worth
+  (:data:`~care_kb.control.tasks.GLASS`) inside, then back upright;
+* ``place o s``: back over where ``o`` was taken from if that was on ``s``, else over the
+  middle of ``s``'s top, and down until the hand is empty; then the hand away. An object still
+  in the hand when the plan ends (the goal did not need it put down) goes back where it was
+  taken from, as a person leaves things.
+
+Any object class works whose activities are these actions (a class added as data, without
+Python). Success: every literal of the goal holds in the KB — whose observed facts follow the
+simulated world (on, filled, empty, what the hand holds) — and nothing is left in the hand.
+A plan with another action (a drawer, a wipe) is refused, naming it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from care_kb.control.sight import visible_centre
+from care_kb.control.tasks import (
+    GLASS,
+    PATIENCE,
+    Task,
+    carried_to,
+    holding,
+    in_front_of,
+    not_holding,
+    pour_toward,
+    poured_enough,
+    pulled_back_from,
+    seen_upright,
+    steady_pour,
+)
+from care_kb.devices.base import Observation
+from care_kb.devices.scripted import SubGoal
+from care_kb.errors import UserError
+from care_kb.kb import KnowledgeBase
+from care_kb.symbolic import GroundAction
+from care_kb.symbolic.facts import object_types, state
+from care_kb.symbolic.planner import plan
+from care_kb.symbolic.problem import parse_goal
+
+Array = np.ndarray
+ACTIONS = ("pick", "pour", "place")
+"""The actions a simulated person knows how to carry out."""
+
+
+def goal_task(kb: KnowledgeBase, goal: str, scene: str = "") -> Task:
+    """The task of reaching ``goal`` (PDDL) in ``kb``'s world; UserError for a goal that does
+    not fit the world, has no plan, or needs an action the person cannot do yet."""
+    literals = parse_goal(goal, object_types(kb))
+    result = plan(kb, literals)
+    if not result.found:
+        raise UserError(str(result))
+    unknown = [str(a) for a in result.plan if a.name not in ACTIONS]
+    if unknown:
+        raise UserError(f"--goal {goal}: the plan needs {unknown[0]}; a simulated person carries out "
+                        f"only {', '.join(ACTIONS)} so far")
+    steps = result.plan
+
+    def subgoals(world: KnowledgeBase) -> list[SubGoal]:
+        return person_plan(world, steps)
+
+    def success(world: KnowledgeBase, sim: Any) -> bool:
+        facts = state(world)
+        return all((lit.fact in facts) == lit.positive for lit in literals) and sim.bound is None
+
+    text = "; ".join(str(a) for a in steps) or "nothing to do"
+    return Task(f"goal {goal}", scene, f"reach {goal}: {text}", subgoals, success)
+
+
+def person_plan(kb: KnowledgeBase, steps: tuple[GroundAction, ...]) -> list[SubGoal]:
+    """The sub-goals of a person carrying out ``steps`` in order, then moving the hand away."""
+    out: list[SubGoal] = []
+    taken_from: dict[str, tuple[str, Array]] = {}
+    held: str | None = None
+    for action in steps:
+        if action.name == "pick":
+            name, support = action.args[0], action.args[1]
+            taken_from[name] = (support, kb.pose(name)[:3, 3].copy())
+            out += _pick(kb, name)
+            held = name
+        elif action.name == "pour":
+            out += _pour(kb, action.args[0], action.args[1])
+        elif action.name == "place":
+            out += _place(kb, action.args[0], action.args[1], taken_from.get(action.args[0]))
+            held = None
+    if held is not None:  # the goal did not need it put down: a person puts it back all the same
+        support, _ = taken_from[held]
+        out += _place(kb, held, support, taken_from[held])
+    out.append(SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03,
+                       label="retreat"))
+    return out
+
+
+def _pick(kb: KnowledgeBase, name: str) -> list[SubGoal]:
+    centre = visible_centre(kb, name)
+
+    def at_object(o: Observation) -> Array:
+        return (np.asarray(o.objects[name]) @ np.append(centre, 1.0))[:3]
+
+    return [
+        SubGoal(in_front_of(kb, name), tolerance=0.03, dwell=0.1, skip=holding(name),
+                label=f"in front of {name}"),
+        SubGoal(at_object, tolerance=0.005, done=holding(name), patience=PATIENCE, label=f"reach {name}"),
+        SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.12], latch=True, tolerance=0.02, dwell=0.1,
+                label="lift"),
+    ]
+
+
+def _pour(kb: KnowledgeBase, source: str, goal: str) -> list[SubGoal]:
+    return [
+        SubGoal(steady_pour(source, pour_toward(kb, source, goal), pulled_back_from(goal)), tolerance=0.001,
+                done=poured_enough(goal, GLASS), timeout=40.0, label=f"pour into {goal}"),
+        SubGoal(pulled_back_from(goal), latch=True, tolerance=0.001, done=seen_upright(source),
+                timeout=10.0, label="tilt back"),
+    ]
+
+
+def _place(kb: KnowledgeBase, name: str, support: str, taken: tuple[str, Array] | None) -> list[SubGoal]:
+    if taken is not None and taken[0] == support:
+        spot = taken[1]
+    else:  # over the middle of the support's top, at the object's height above it
+        spot = kb.pose(support)[:3, 3].copy()
+        spot[2] = kb.pose(name)[2, 3]
+    return [
+        SubGoal(carried_to(name, spot + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1, label=f"carry {name}"),
+        SubGoal(carried_to(name, spot - [0.0, 0.0, 0.02]), done=not_holding, label=f"put {name} down"),
+    ]

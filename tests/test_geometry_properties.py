@@ -188,10 +188,15 @@ def test_plane_projection_on_plane_and_along_normal(t, p1, n):
 
 
 @given(points, points, steps)
+@example(np.array([0.09375, 0.0, 0.5]), np.array([0.0, 0.125, 0.0]),  # a CI draw: d ⟂ the line
+         np.array([0.125, 0.09375, 5.29529127658734e-224]))
 def test_fixture_step_never_passes_target(current, target, d):
     dist = float(np.linalg.norm(target - current))
     assume(dist > ARRIVED)  # arrived: no line to follow (the hand leaves or holds)
     u = (target - current) / dist
+    # exactly perpendicular commands are toward or away only by the rounding of the dot product
+    # (numpy's here, the fixture's own there): hypothesis found both signs
+    assume(abs(d @ u) > 1e-12 * np.linalg.norm(d))
     out = fixture_step(current, target, d)
     if d @ u >= 0:
         assert on_segment(out, current, target)
@@ -207,6 +212,7 @@ def test_fixture_step_with_approach_never_passes_target(current, target, d, appr
     dist = float(np.linalg.norm(target - current))
     assume(dist > ARRIVED and np.linalg.norm(approach) > 1e-6)  # arrived: no line to follow
     u = (target - current) / dist
+    assume(abs(d @ u) > 1e-12 * np.linalg.norm(d))  # perpendicular within rounding: see above
     out = fixture_step(current, target, d, approach=approach)
     if d @ u >= 0 or (d @ approach > 0 and dist < APPROACH_CAPTURE):
         assert on_segment(out, current, target)

@@ -7,6 +7,7 @@ from test_activity_support import SIDE_GRASP, pouring_view, runner_for
 
 from care_kb.activity.executor import PHASE_DWELL
 from care_kb.control.engagement import COMMIT_PROGRESS, OUT_OF_REACH_AFTER, ReachWatch
+from care_kb.control.motion import REACH_FRACTIONS
 from care_kb.control.session import Session
 from care_kb.inference import Belief
 from care_kb.inference.posterior import key_of
@@ -137,6 +138,13 @@ def test_an_activity_out_of_reach_is_said_once_and_yields_to_the_user():
             reports.append(s.step(list(0.06 * to / np.linalg.norm(to)) + [0.0, 0.0, 0.0], DT))
     said = [(r, e) for r in reports for e in r.events if e["kind"] == "out_of_reach"]
     assert len(said) == 1, [e for _, e in said]
+    # before it is said, the frame was followed part of the way where the whole was not
+    # reachable (REACH_FRACTIONS), the hand still moving toward it on those steps
+    limited = [(i, e) for i, r in enumerate(reports) for e in r.events if e["kind"] == "reach_limited"]
+    assert limited and all(e["fraction"] in REACH_FRACTIONS for _, e in limited)
+    moved = [float(np.linalg.norm(reports[i].ee_pose[:3, 3] - reports[i - 1].ee_pose[:3, 3]))
+             for i, _ in limited]
+    assert sum(m > 1e-6 for m in moved) >= 0.9 * len(moved), moved
     report, event = said[0]
     assert event["frame"].startswith("(pick ") and " phase " in event["frame"]
     assert len(event["position"]) == 3
@@ -146,3 +154,30 @@ def test_an_activity_out_of_reach_is_said_once_and_yields_to_the_user():
     assert all(r.phase <= 1 for r in after[1:])
     engaged_failures = [e for r in after[1:] for e in r.events if e["kind"] == "ik_failure" and r.phase > 0]
     assert not engaged_failures
+
+
+def test_an_activity_with_the_held_object_out_of_reach_is_suspended_not_cancelled():
+    """A pour whose tilt the arm cannot reach is suspended (the person moves the hand, its
+    frame is tried again), not cancelled: cancelled, it left the bottle tilted in the hand with
+    nothing to bring it upright. An activity that does not use the held object — picking the
+    bowl while the bottle is held — is cancelled and held off, as before."""
+    from care_kb.symbolic import GroundAction
+
+    with Session.from_scene("pouring", seed=0) as s:
+        engagement = s.controller.engagement
+        s.sim.bind("bottle")
+        ee = s.controller.ee
+        pour = GroundAction("pour", ("bottle", "bowl", "water", "robot_arm"))
+        engagement.active = engagement._runner_for(pour)
+        name = engagement.out_of_reach(ee, 1.0)
+        assert name.startswith("(pour bottle bowl water robot_arm)")
+        assert engagement.suspended == name and engagement.active is not None
+        assert engagement.active.action == pour
+        engagement.resumed()
+        assert engagement.suspended is None and engagement.active.action == pour
+
+        pick_bowl = GroundAction("pick", ("bowl", "desk", "robot_arm"))
+        engagement.active = engagement._runner_for(pick_bowl)
+        engagement.out_of_reach(ee, 2.0)
+        assert engagement.suspended is None and engagement.active is None
+        assert engagement._is_held_off(pick_bowl, ee, 2.1)

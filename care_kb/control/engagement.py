@@ -26,8 +26,9 @@ The rules (issue 18), each for a mistake a person would not forgive:
 * **Reach** (:class:`ReachWatch`): when the active activity's frame cannot be reached for
   :data:`OUT_OF_REACH_AFTER`, the assistance says so once (an ``out_of_reach`` event) and
   yields: an unlatched activity is cancelled and held off until the hand has moved
-  :data:`YIELD_DISTANCE` away; a latched one (the bottle already held) is *suspended* — the
-  user's translation moves the hand — until its frame is reachable again.
+  :data:`YIELD_DISTANCE` away; a latched one (the bottle already held), or one acting with the
+  held object (the pour's tilt), is *suspended* — the user's translation moves the hand — until
+  its frame is reachable again.
 """
 
 from __future__ import annotations
@@ -321,14 +322,17 @@ class Engagement:
         """The active activity's frame has been out of reach for :data:`OUT_OF_REACH_AFTER`:
         yield to the user. Returns the frame's name (the activity and its phase) for the
         ``out_of_reach`` event. Unlatched, the activity is cancelled and held off until the
-        hand has moved :data:`YIELD_DISTANCE`; latched, it is suspended."""
+        hand has moved :data:`YIELD_DISTANCE`; latched, or acting with the held object (a
+        pour's tilt), it is suspended: cancelled, a pour left the bottle tilted in the hand
+        with nothing to bring it upright, and the person's pulling back no longer tilted it
+        back (dev trial 9007, bci)."""
         active = self.active
         assert active is not None
         runner = active.runner
         label = runner.activity.phases[runner.phase - 1].label if runner.activity and runner.phase else ""
         name = f"{active.action} phase {runner.phase} {label}".rstrip()
         self.reach.clear()
-        if runner.latched or runner.pending:
+        if runner.latched or runner.pending or self._uses(active.action, self._held()):
             self.suspended = name
         else:
             self._runners.pop(active.action, None)

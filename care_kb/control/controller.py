@@ -146,8 +146,8 @@ class Controller(MotionControl):
                 self._yield_to_user(commanded, dt, events)
                 if result.phase > 0 and self._out_of_reach(target, events) and self.active is None:
                     result = None  # yielded and cancelled: nothing of it runs this step
-            elif result is not None and result.phase > 0:
-                self.engagement.reach.clear()
+            elif result is not None and result.phase > 0 and not self.reach_limited:
+                self.engagement.reach.clear()  # reached (part of the way: the watch runs on)
             if autonomous:
                 self._bound_autonomous(events)
         t4, c4 = clock(), cpu()

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from care_kb.activity.executor import StepResult
-from care_kb.control.frame_motion import limit_frame_speed, step_speeds
+from care_kb.control.frame_motion import limit_frame_speed, screw_fraction, step_speeds
 from care_kb.control.safety import SafetyFilter, SafetyLimits
 from care_kb.geometry import rotation_angle
 from care_kb.kb import CARE, KnowledgeBase
@@ -61,6 +61,11 @@ AUTONOMOUS_MAX_TURN = math.pi
 """Bounds (m, rad) on how far one autonomous segment (lift, return upright) may move the hand
 under a zero command; past them the arm stops (an ``autonomous_bound`` event). The ODB's
 segments end well before: the lift at the place clearance, the return at upright."""
+REACH_FRACTIONS = (0.5, 0.25)
+"""When the IK cannot reach an activity's frame, these fractions of the way to it (along the
+screw from the hand) are tried, in turn, before the step counts as out of reach: at the edge of
+the arm's reach a pour's tilt goes on as far as the arm can take it, slower, instead of
+stopping dead and yielding (a ``reach_limited`` event, not an ``ik_failure``)."""
 ESCAPE_RANGE = 0.01
 """m: arm links this near an object they may not touch are swung clear when the arm presses
 into something (:meth:`MotionControl._escape`)."""
@@ -117,6 +122,9 @@ class MotionControl:
         self.qd: list[float] = [0.0] * robot.nq
         """The joint velocity of the last executed step (rad/s): the acceleration limits' reference."""
         self.contacts = ContactMonitor(sim.scene)
+        self.reach_limited = False
+        """The last :meth:`_move_to` went only part of the way (:data:`REACH_FRACTIONS`): the
+        frame was not reached, though the hand moved toward it (the reach watch runs on)."""
         self._contacts = Contacts({}, {})
         self._touch_started: dict[str, tuple[Array, float]] = {}
         self._graspable = frozenset(n for n in sim.objects if kb.is_a(n, CARE.Graspable))
@@ -196,10 +204,36 @@ class MotionControl:
         """Move the arm toward ``target`` by IK, within the joint limits (position, velocity,
         acceleration: :func:`~care_kb.robot.limits.limit_joint_step`), the hand's speed limits
         and the contact check; False when the IK failed (an ``ik_failure`` event; with ``hold``
-        the arm brakes to a stop and the safety layer holds)."""
+        the arm brakes to a stop and the safety layer holds). Without ``hold`` (an activity's
+        frame) a failed target is tried again at :data:`REACH_FRACTIONS` of the way to it."""
         if bool((np.abs(target - self.ee) <= 1e-12 + 1e-5 * np.abs(self.ee)).all()):
             self._stop(dt, events, reason="")  # already there: whatever still moves brakes
             return True
+        self.reach_limited = False
+        result, step, ee_new, ok = self._solve(target, dt)
+        if ok and not result.success:
+            events.append({"kind": "ik_approximate", "t": self.t,
+                           "position_error": float(result.position_error)})
+        elif not ok:
+            partial = None if hold else self._within_reach(target, dt)
+            if partial is None:
+                if hold:
+                    self.command_filter.hold(self.t, "ik_failure")
+                    self._stop(dt, events, reason="")
+                events.append({"kind": "ik_failure", "t": self.t, "message": result.message,
+                               "position_error": float(result.position_error)})
+                return False
+            fraction, step, ee_new = partial
+            self.reach_limited = True
+            events.append({"kind": "reach_limited", "t": self.t, "fraction": fraction,
+                           "position_error": float(result.position_error)})
+        self._execute(step, ee_new, dt, events)
+        return True
+
+    def _solve(self, target: Array, dt: float) -> tuple[Any, JointStep, Array, bool]:
+        """The warm-started IK toward ``target`` and the joint step it gives within the limits:
+        ``(result, step, hand frame after it, followed)`` — followed when the IK succeeded or
+        its approximate answer is close and does not stall (:meth:`_stalled`)."""
         result = self.kin.ik(target, seed=self.q, restarts=False)
         close_enough = (result.position_error <= IK_ACCEPT_POSITION
                         and result.rotation_error <= IK_ACCEPT_ROTATION)
@@ -207,18 +241,21 @@ class MotionControl:
         step = limit_joint_step(self.q, self.qd, result.q, dt, self.joint_limits,
                                 accept=self._hand_speed_ok(dt))
         ee_new = self._fk(step.q)
-        if not result.success and close_enough and not self._stalled(target, ee_new):
-            events.append({"kind": "ik_approximate", "t": self.t,
-                           "position_error": float(result.position_error)})
-        elif not result.success:
-            if hold:
-                self.command_filter.hold(self.t, "ik_failure")
-                self._stop(dt, events, reason="")
-            events.append({"kind": "ik_failure", "t": self.t, "message": result.message,
-                           "position_error": float(result.position_error)})
-            return False
-        self._execute(step, ee_new, dt, events)
-        return True
+        ok = bool(result.success or (close_enough and not self._stalled(target, ee_new)))
+        return result, step, ee_new, ok
+
+    def _within_reach(self, target: Array, dt: float) -> tuple[float, JointStep, Array] | None:
+        """The first of :data:`REACH_FRACTIONS` of the way to ``target`` that the arm reaches:
+        ``(fraction, step, hand frame after it)``; None when none is."""
+        for fraction in REACH_FRACTIONS:
+            partial = screw_fraction(self.ee, target, fraction)
+            _result, step, ee_new, ok = self._solve(partial, dt)
+            # moving, however little (the stall test spares steps under STALL_MIN_STEP)
+            wanted = partial[:3, 3] - self.ee[:3, 3]
+            got = float((ee_new[:3, 3] - self.ee[:3, 3]) @ wanted)
+            if ok and got >= STALL_FRACTION * float(wanted @ wanted) > 0.0:
+                return fraction, step, ee_new
+        return None
 
     def _stop(self, dt: float, events: list[dict[str, Any]], reason: str = "") -> None:
         """Brake every joint to rest at the acceleration limits (nothing else moves)."""

@@ -186,7 +186,8 @@ def test_parameters_are_checked():
 
 def test_patience_backs_off_from_a_stuck_hand_then_tries_again():
     # The hand never moves (an arm held at a joint limit): after `patience` seconds of pushing
-    # toward the target the person backs off, straight away from it, then pushes again.
+    # toward the target the person backs off — up, and a little away from it — then pushes
+    # again.
     from care_kb.devices.scripted import BACK_OFF_SECONDS
 
     op = ScriptedOperator([SubGoal([0.3, 0, 0], patience=1.0)], seed=0, direction_noise=0.0,
@@ -200,4 +201,71 @@ def test_patience_backs_off_from_a_stuck_hand_then_tries_again():
     during = [u for t_, u in commands if 1.1 < t_ < 1.0 + BACK_OFF_SECONDS - 0.1]
     after = [u for t_, u in commands if t_ > 1.0 + BACK_OFF_SECONDS + 0.1]
     assert all(u[0] > 0 for u in before) and all(u[0] < 0 for u in during)
+    # up four times as fast as back (BACK_OFF_LIFT), nothing sideways
+    assert all(u[2] == pytest.approx(4.0 * -u[0]) and u[1] == 0.0 for u in during)
     assert all(u[0] > 0 for u in after) and op.back_offs == 1
+
+
+def test_a_back_off_rises_over_what_stopped_the_hand_and_draws_a_little_back():
+    from care_kb.devices.scripted import back_off_direction
+
+    # heading +x along the table: back is −x, up dominates 4 : 1 (by hand: (−1, 0, 4)/√17)
+    assert back_off_direction([0.2, 0.0, 0.0]) == pytest.approx(np.array([-1.0, 0.0, 4.0]) / 17 ** 0.5)
+    # heading diagonally down onto something: the horizontal part only sets where "back" is
+    d = back_off_direction([0.1, 0.1, -0.3])
+    assert d == pytest.approx(np.array([-(0.5 ** 0.5), -(0.5 ** 0.5), 4.0]) / 17 ** 0.5)
+    # the target straight below: straight up
+    assert back_off_direction([0.0, 0.0, -0.1]) == pytest.approx([0.0, 0.0, 1.0])
+
+
+def _reach_past_a_bowl(patience: float | None) -> tuple[ScriptedOperator, list[np.ndarray], bool]:
+    """A hand-made scene at the person's level: the hand at (0, 0, 0.10) heads for a point
+    (0.40, 0, 0.05) with a bowl (a cylinder of radius 0.08 m, 0.10 m tall, centre x = 0.20) in
+    the way; a step that would put the hand inside the bowl is not taken (the arm held at it).
+    Returns the person, the hand's path and whether it got within 1 cm of the point in 30 s."""
+    target = np.array([0.40, 0.0, 0.05])
+
+    def inside(p: np.ndarray) -> bool:
+        return bool(np.hypot(p[0] - 0.20, p[1]) < 0.08 and p[2] < 0.10)
+
+    op = ScriptedOperator([SubGoal(target, tolerance=0.01, patience=patience)], seed=3,
+                          wrong_move_rate=0.0, reaction_delay=0.0, direction_noise=0.1)
+    ee, t, path = np.array([0.0, 0.0, 0.10]), 0.0, []
+    while t < 30.0 and not op.finished:
+        t += DT
+        op.observe(Observation(ee_position=ee.copy()), t)
+        step = op.read(t)[:3] * DT
+        if not inside(ee + step):
+            ee = ee + step
+        path.append(ee.copy())
+    return op, path, bool(np.linalg.norm(path[-1] - target) < 0.015 or op.finished)
+
+
+def test_a_hand_stopped_by_a_bowl_backs_off_and_goes_over_it():
+    op, path, arrived = _reach_past_a_bowl(patience=1.0)
+    assert arrived and op.back_offs >= 1
+    # it went over the bowl: above its rim while passing its middle
+    over = [p for p in path if abs(p[0] - 0.20) < 0.02]
+    assert over and max(p[2] for p in over) > 0.10
+    # without patience the same person pushes against the bowl to the end
+    op, _path, arrived = _reach_past_a_bowl(patience=None)
+    assert not arrived and op.back_offs == 0
+
+
+def test_the_detour_over_ends_near_the_target_and_with_the_sub_goal():
+    from care_kb.devices.scripted import OVER_HEIGHT, OVER_RADIUS
+
+    op = ScriptedOperator([SubGoal([0.3, 0.0, 0.0]), SubGoal([0.0, 0.0, 0.0])], seed=0)
+    op._over = 0.02 + OVER_HEIGHT
+    ee = np.array([0.0, 0.0, 0.02])
+    # far from the target: aim up to the detour's height, straight on horizontally
+    aim = op._over_it(np.array([0.3, 0.0, -0.02]), ee)
+    assert aim == pytest.approx([0.3, 0.0, OVER_HEIGHT])
+    # a target higher than the detour: the target
+    assert op._over_it(np.array([0.3, 0.0, 0.2]), ee) == pytest.approx([0.3, 0.0, 0.2])
+    # within OVER_RADIUS horizontally: down to the target, and the detour is over
+    near = np.array([OVER_RADIUS - 0.01, 0.0, -0.05])
+    assert op._over_it(near, ee) == pytest.approx(near) and op._over is None
+    op._over = 0.1
+    op._advance(0.0, "reached")
+    assert op._over is None

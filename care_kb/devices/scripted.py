@@ -56,7 +56,8 @@ class SubGoal:
       as ``"skipped"``).
     * ``patience`` — optional seconds: when the hand has not moved 5 mm in this long while the
       person is commanding toward the target (the arm held: an IK limit, a contact), they back
-      off for :data:`BACK_OFF_SECONDS`, straight away from the target, and try again.
+      off for :data:`BACK_OFF_SECONDS` — up, over what stopped them, and a little away from
+      the target (:func:`back_off_direction`) — and try again.
     * ``timeout`` — give up after this many seconds and move on (recorded as ``"timeout"``).
     * ``label`` — a name for reports.
     """
@@ -74,8 +75,31 @@ class SubGoal:
 
 BACK_OFF_SECONDS = 1.0
 """How long a person whose hand is stuck (``SubGoal.patience``) backs off before retrying."""
+OVER_HEIGHT = 0.08
+OVER_RADIUS = 0.06
+"""After backing off, the person goes on toward the target no lower than this (m) above where
+the hand was stopped, until the target is within ``OVER_RADIUS`` (m) horizontally: over the bowl
+the hand met, not into it again (:meth:`ScriptedOperator._over_it`)."""
+BACK_OFF_LIFT = 4.0
+"""How much more a stuck person's back-off rises than it draws back (the ratio of its up and
+its horizontal parts, :func:`back_off_direction`)."""
 STUCK_DISTANCE = 0.005
 """The hand counts as stuck while it stays within this distance (m)."""
+
+
+def back_off_direction(toward: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """The unit direction in which a person whose hand is stopped on its way ``toward`` a
+    target backs off: up, over what stopped it, and a little back from the target
+    (:data:`BACK_OFF_LIFT` to 1) — as one lifts a hand caught on the edge of a table or a bowl
+    rather than pulling it back along the table. Drawing straight back pressed an elbow
+    lying on the desk deeper, so the arm never left it (dev trial 10003, wide placements);
+    lifting frees it. With no horizontal part (the target straight below), straight up."""
+    d = np.asarray(toward, dtype=float)
+    away = np.array([-d[0], -d[1], 0.0])
+    n = float(np.linalg.norm(away))
+    out = np.array([0.0, 0.0, BACK_OFF_LIFT]) + (away / n if n > 1e-9 else 0.0)
+    result: npt.NDArray[np.float64] = out / float(np.linalg.norm(out))
+    return result
 
 
 @dataclass
@@ -225,6 +249,7 @@ class ScriptedOperator(InputDevice):
         self._wrong_dir = np.zeros(6)
         self.history: list[SubGoalRecord] = []
         self._anchor: tuple[float, npt.NDArray[np.float64]] | None = None  # (since, where)
+        self._over: float | None = None  # the height of a detour over what stopped the hand
         self.back_offs = 0
         self.impairments = Impairments(self.params, seed, self.dof.vector[:3])
         self._decoded = np.zeros(6)
@@ -289,6 +314,7 @@ class ScriptedOperator(InputDevice):
         )
         self._index += 1
         self._anchor = None
+        self._over = None
         self._started = None
         self._latched = None
         self._inside_since = None
@@ -320,6 +346,21 @@ class ScriptedOperator(InputDevice):
                 "expected a position (3,) or a pose (4, 4)"
             )
         return value
+
+    def _over_it(self, err_p: npt.NDArray[np.float64],
+                 ee: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Where the person heads (relative to the hand): at the target, or — after backing off
+        from something that stopped the hand — over it: no lower than :data:`OVER_HEIGHT` above
+        where the hand was stopped until the target is within :data:`OVER_RADIUS` horizontally,
+        then down to it (the detour ends there, and with the sub-goal)."""
+        if self._over is None:
+            return err_p
+        if float(np.hypot(err_p[0], err_p[1])) <= OVER_RADIUS:
+            self._over = None
+            return err_p
+        aim = np.array(err_p, dtype=float)
+        aim[2] = max(aim[2], self._over - float(ee[2]))
+        return aim
 
     # -- the command -----------------------------------------------------------------------------
 
@@ -411,13 +452,16 @@ class ScriptedOperator(InputDevice):
 
         if goal.patience is not None and dist > goal.tolerance and self._stuck(now, ee, goal.patience):
             self._wrong_dir = np.zeros(6)
-            self._wrong_dir[:3] = -err_p / dist
+            self._wrong_dir[:3] = back_off_direction(err_p) * mask[:3]
             self._wrong_until = now + BACK_OFF_SECONDS
             self.back_offs += 1
+            self._over = float(ee[2]) + OVER_HEIGHT
+        aim = self._over_it(err_p, ee)
         out = np.zeros(6)
         if dist > 1e-12 and (goal.done is not None or dist > goal.tolerance):
-            speed = min(p.max_speed, max(p.min_speed, p.gain * dist))
-            direction = err_p / dist + self._noise[:3] * mask[:3]
+            reach = float(np.linalg.norm(aim))
+            speed = min(p.max_speed, max(p.min_speed, p.gain * reach))
+            direction = aim / reach + self._noise[:3] * mask[:3]
             n = float(np.linalg.norm(direction))
             if n > 1e-12:
                 out[:3] = direction / n * speed

@@ -31,8 +31,10 @@ from care_kb.kb import CARE, KnowledgeBase
 Array = np.ndarray
 Check = Callable[[KnowledgeBase, Any], bool]
 PATIENCE = 3.0
-"""Seconds a person reaching for a grasp pushes on a hand that does not move before backing
-off and trying again (``SubGoal.patience``)."""
+"""Seconds a person moving the hand somewhere — in front of the bottle, to a grasp, carrying
+the bottle over — pushes on a hand that does not move before backing off (up, over what
+stopped it) and trying again (``SubGoal.patience``). Not while putting down (a hand stopped at
+the desk is where it should be) nor while pouring (the person watches the stream)."""
 Goal = Callable[[Observation], Array]
 
 
@@ -135,13 +137,14 @@ def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
     spot = pick_place_spot(kb, kb.pose)
     return [
         SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=holding("bottle"),
-                label="in front of bottle"),
+                patience=PATIENCE, label="in front of bottle"),
         SubGoal(_object_centre(kb, "bottle"), tolerance=0.005, done=holding("bottle"),
                 patience=PATIENCE, label="reach bottle"),
         SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.10], latch=True, tolerance=0.02, dwell=0.1,
                 label="lift"),
         # A person watches the bottle, not the palm: it goes over its spot, then down.
-        SubGoal(carried_to("bottle", spot + [0.0, 0.0, 0.05]), tolerance=0.01, dwell=0.2, label="carry"),
+        SubGoal(carried_to("bottle", spot + [0.0, 0.0, 0.05]), tolerance=0.01, dwell=0.2,
+                patience=PATIENCE, label="carry"),
         # Down onto the spot itself: slowing as it nears the desk, the person corrects sideways.
         SubGoal(carried_to("bottle", spot), done=not_holding, label="put down"),
         SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
@@ -242,7 +245,7 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
     home = kb.pose("bottle")[:3, 3].copy()
     return [
         SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=holding("bottle"),
-                label="in front of bottle"),
+                patience=PATIENCE, label="in front of bottle"),
         SubGoal(_object_centre(kb, "bottle"), tolerance=0.005, done=holding("bottle"),
                 patience=PATIENCE, label="reach bottle"),
         # Well clear of the desk (the autonomous lift stops at the place clearance).
@@ -259,7 +262,7 @@ def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
         SubGoal(pulled_back_from("bowl"), latch=True, tolerance=0.001, done=seen_upright("bottle"),
                 timeout=10.0, label="tilt back"),
         SubGoal(carried_to("bottle", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
-                label="carry back"),
+                patience=PATIENCE, label="carry back"),
         SubGoal(carried_to("bottle", home - [0.0, 0.0, 0.02]), done=not_holding, label="put down"),
         SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]

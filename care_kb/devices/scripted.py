@@ -76,10 +76,12 @@ class SubGoal:
 BACK_OFF_SECONDS = 1.0
 """How long a person whose hand is stuck (``SubGoal.patience``) backs off before retrying."""
 OVER_HEIGHT = 0.08
-OVER_RADIUS = 0.06
+OVER_RADIUS = 0.15
 """After backing off, the person goes on toward the target no lower than this (m) above where
 the hand was stopped, until the target is within ``OVER_RADIUS`` (m) horizontally: over the bowl
-the hand met, not into it again (:meth:`ScriptedOperator._over_it`)."""
+the hand met, not into it again (:meth:`ScriptedOperator._over_it`). Not nearer: the person
+aims at the bottle's middle but the hand takes it from the side, 10 cm in front of it, and a
+descent that began within 6 cm came down on the bottle and knocked it over (dev trial 9009)."""
 BACK_OFF_LIFT = 4.0
 """How much more a stuck person's back-off rises than it draws back (the ratio of its up and
 its horizontal parts, :func:`back_off_direction`)."""

@@ -32,6 +32,7 @@ import itertools
 import json
 import os
 import statistics
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -159,6 +160,7 @@ def main() -> None:
         rows: dict[float, list[tuple[bool, int, float]]] = {lv: [] for lv in LEVELS}
         cold, update = [], []
         name = domain + ("+detours" if detours else "")
+        print(f"recognition: {name}, {count} problems …", file=sys.stderr, flush=True)
         for case in cases(domain, count, rng):
             goal = case.recognizer.hypotheses[case.true].text
             plan = with_detours(case.recognizer.problem, case.plan, rng) if detours else case.plan

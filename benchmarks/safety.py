@@ -19,6 +19,7 @@ import argparse
 import json
 import math
 import os
+import sys
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -99,6 +100,10 @@ def main() -> None:
     summaries = []
     for i, (scene, mode) in enumerate(cases):
         summaries.append(fuzz(scene, mode, per_case, args.seed * 1000 + i))
+        done = time.perf_counter() - started
+        found = sum(x["violations"] for x in summaries[-1].values())
+        print(f"[{i + 1}/{len(cases)}] {scene} {mode}: {per_case} steps, {found} violations; "
+              f"about {done / (i + 1) * (len(cases) - i - 1):.0f} s to go", file=sys.stderr, flush=True)
     merged = merge(summaries)
     for name in INVARIANTS:
         row = merged[name]

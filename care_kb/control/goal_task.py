@@ -27,22 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from care_kb.control.sight import visible_centre
-from care_kb.control.tasks import (
-    GLASS,
-    PATIENCE,
-    Task,
-    carried_to,
-    holding,
-    in_front_of,
-    not_holding,
-    pour_toward,
-    poured_enough,
-    pulled_back_from,
-    seen_upright,
-    steady_pour,
-)
-from care_kb.devices.base import Observation
+from care_kb.control.tasks import Task, pour_into, put_down, retreat, take
 from care_kb.devices.scripted import SubGoal
 from care_kb.errors import UserError
 from care_kb.kb import KnowledgeBase
@@ -89,43 +74,18 @@ def person_plan(kb: KnowledgeBase, steps: tuple[GroundAction, ...]) -> list[SubG
         if action.name == "pick":
             name, support = action.args[0], action.args[1]
             taken_from[name] = (support, kb.pose(name)[:3, 3].copy())
-            out += _pick(kb, name)
+            out += take(kb, name, lift=0.12)
             held = name
         elif action.name == "pour":
-            out += _pour(kb, action.args[0], action.args[1])
+            out += pour_into(kb, action.args[0], action.args[1])
         elif action.name == "place":
             out += _place(kb, action.args[0], action.args[1], taken_from.get(action.args[0]))
             held = None
     if held is not None:  # the goal did not need it put down: a person puts it back all the same
         support, _ = taken_from[held]
         out += _place(kb, held, support, taken_from[held])
-    out.append(SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03,
-                       label="retreat"))
+    out.append(retreat())
     return out
-
-
-def _pick(kb: KnowledgeBase, name: str) -> list[SubGoal]:
-    centre = visible_centre(kb, name)
-
-    def at_object(o: Observation) -> Array:
-        return (np.asarray(o.objects[name]) @ np.append(centre, 1.0))[:3]
-
-    return [
-        SubGoal(in_front_of(kb, name), tolerance=0.03, dwell=0.1, skip=holding(name),
-                label=f"in front of {name}"),
-        SubGoal(at_object, tolerance=0.005, done=holding(name), patience=PATIENCE, label=f"reach {name}"),
-        SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.12], latch=True, tolerance=0.02, dwell=0.1,
-                label="lift"),
-    ]
-
-
-def _pour(kb: KnowledgeBase, source: str, goal: str) -> list[SubGoal]:
-    return [
-        SubGoal(steady_pour(source, pour_toward(kb, source, goal), pulled_back_from(goal)), tolerance=0.001,
-                done=poured_enough(goal, GLASS), timeout=40.0, label=f"pour into {goal}"),
-        SubGoal(pulled_back_from(goal), latch=True, tolerance=0.001, done=seen_upright(source),
-                timeout=10.0, label="tilt back"),
-    ]
 
 
 def _place(kb: KnowledgeBase, name: str, support: str, taken: tuple[str, Array] | None) -> list[SubGoal]:
@@ -134,7 +94,5 @@ def _place(kb: KnowledgeBase, name: str, support: str, taken: tuple[str, Array] 
     else:  # over the middle of the support's top, at the object's height above it
         spot = kb.pose(support)[:3, 3].copy()
         spot[2] = kb.pose(name)[2, 3]
-    return [
-        SubGoal(carried_to(name, spot + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1, label=f"carry {name}"),
-        SubGoal(carried_to(name, spot - [0.0, 0.0, 0.02]), done=not_holding, label=f"put {name} down"),
-    ]
+    return put_down(name, spot, above=0.10, below=0.02, tolerance=0.02, dwell=0.1,
+                    carry=f"carry {name}", down=f"put {name} down")

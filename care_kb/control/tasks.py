@@ -113,6 +113,36 @@ def _point_in(name: str, local: Array) -> Callable[[Observation], Array]:
     return lambda o: (np.asarray(o.objects[name]) @ np.append(local, 1.0))[:3]
 
 
+def take(kb: KnowledgeBase, name: str, lift: float) -> list[SubGoal]:
+    """A person taking ``name``: level in front of it, in to take it (backing off and going over
+    what stops the hand, ``PATIENCE``), then up by ``lift`` (m)."""
+    return [
+        SubGoal(in_front_of(kb, name), tolerance=0.03, dwell=0.1, skip=holding(name),
+                patience=PATIENCE, label=f"in front of {name}"),
+        SubGoal(_object_centre(kb, name), tolerance=0.005, done=holding(name),
+                patience=PATIENCE, label=f"reach {name}"),
+        SubGoal(lambda o: o.ee_position + [0.0, 0.0, lift], latch=True, tolerance=0.02,
+                dwell=0.1, label="lift"),
+    ]
+
+
+def put_down(name: str, spot: Array, above: float, below: float, tolerance: float, dwell: float,
+             carry: str = "carry", down: str = "put down") -> list[SubGoal]:
+    """A person putting the held ``name`` at ``spot``: over it (``above`` m higher), then down
+    toward ``below`` m under it until the hand is empty (they watch the object, not the palm)."""
+    return [
+        SubGoal(carried_to(name, spot + [0.0, 0.0, above]), tolerance=tolerance, dwell=dwell,
+                patience=PATIENCE, label=carry),
+        SubGoal(carried_to(name, spot - [0.0, 0.0, below]), done=not_holding, label=down),
+    ]
+
+
+def retreat() -> SubGoal:
+    """The hand back and up, away from what it let go."""
+    return SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03,
+                   label="retreat")
+
+
 # ------------------------------------------------------------------------ pick and place
 PICK_PLACE_SHIFT = 0.12
 """The pick-and-place task puts the bottle this far (m) to the left or right of where it
@@ -135,20 +165,9 @@ def pick_place_spot(kb: KnowledgeBase, start: Callable[[str], Array]) -> Array:
 
 def _pick_place_goals(kb: KnowledgeBase) -> list[SubGoal]:
     spot = pick_place_spot(kb, kb.pose)
-    return [
-        SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=holding("bottle"),
-                patience=PATIENCE, label="in front of bottle"),
-        SubGoal(_object_centre(kb, "bottle"), tolerance=0.005, done=holding("bottle"),
-                patience=PATIENCE, label="reach bottle"),
-        SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.10], latch=True, tolerance=0.02, dwell=0.1,
-                label="lift"),
-        # A person watches the bottle, not the palm: it goes over its spot, then down.
-        SubGoal(carried_to("bottle", spot + [0.0, 0.0, 0.05]), tolerance=0.01, dwell=0.2,
-                patience=PATIENCE, label="carry"),
-        # Down onto the spot itself: slowing as it nears the desk, the person corrects sideways.
-        SubGoal(carried_to("bottle", spot), done=not_holding, label="put down"),
-        SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
-    ]
+    # Down onto the spot itself: slowing as it nears the desk, the person corrects sideways.
+    return [*take(kb, "bottle", lift=0.10),
+            *put_down("bottle", spot, above=0.05, below=0.0, tolerance=0.01, dwell=0.2), retreat()]
 
 
 def _pick_place_done(kb: KnowledgeBase, sim: Any) -> bool:
@@ -243,28 +262,23 @@ def toward(here: Array, there: Array, step: float, turn: float) -> Array:
 
 def _pour_goals(kb: KnowledgeBase) -> list[SubGoal]:
     home = kb.pose("bottle")[:3, 3].copy()
+    # Lifted well clear of the desk (the autonomous lift stops at the place clearance).
+    return [*take(kb, "bottle", lift=0.12), *pour_into(kb, "bottle", "bowl"),
+            *put_down("bottle", home, above=0.10, below=0.02, tolerance=0.02, dwell=0.1, carry="carry back"),
+            retreat()]
+
+
+def pour_into(kb: KnowledgeBase, source: str, goal: str) -> list[SubGoal]:
+    """The held ``source``'s mouth toward ``goal`` and on past it: with shared autonomy pushing
+    toward the goal tilts the bottle (pour.py); the person tilts on until it pours steadily,
+    holds while it does, and stops when they see the glass's worth inside. Then they pull the
+    bottle back from the goal (which tilts it back) until they see it upright in the hand."""
     return [
-        SubGoal(in_front_of(kb, "bottle"), tolerance=0.03, dwell=0.1, skip=holding("bottle"),
-                patience=PATIENCE, label="in front of bottle"),
-        SubGoal(_object_centre(kb, "bottle"), tolerance=0.005, done=holding("bottle"),
-                patience=PATIENCE, label="reach bottle"),
-        # Well clear of the desk (the autonomous lift stops at the place clearance).
-        SubGoal(lambda o: o.ee_position + [0.0, 0.0, 0.12], latch=True, tolerance=0.02,
-                dwell=0.1, label="lift"),
-        # The bottle's mouth toward the bowl and on past it: with shared autonomy pushing
-        # toward the bowl tilts the bottle (pour.py); the person tilts on until it pours
-        # steadily, holds while it does, and stops when they see the glass's worth inside.
-        SubGoal(steady_pour("bottle", pour_toward(kb, "bottle", "bowl"), pulled_back_from("bowl")),
-                tolerance=0.001,
-                done=poured_enough("bowl", GLASS), timeout=40.0, label="pour into bowl"),
-        # Enough: the person pulls the bottle back from the bowl (which tilts it back) until
-        # they see it stand upright in the hand again.
-        SubGoal(pulled_back_from("bowl"), latch=True, tolerance=0.001, done=seen_upright("bottle"),
+        SubGoal(steady_pour(source, pour_toward(kb, source, goal), pulled_back_from(goal)),
+                tolerance=0.001, done=poured_enough(goal, GLASS), timeout=40.0,
+                label=f"pour into {goal}"),
+        SubGoal(pulled_back_from(goal), latch=True, tolerance=0.001, done=seen_upright(source),
                 timeout=10.0, label="tilt back"),
-        SubGoal(carried_to("bottle", home + [0.0, 0.0, 0.10]), tolerance=0.02, dwell=0.1,
-                patience=PATIENCE, label="carry back"),
-        SubGoal(carried_to("bottle", home - [0.0, 0.0, 0.02]), done=not_holding, label="put down"),
-        SubGoal(lambda o: o.ee_position + [-0.12, 0.0, 0.10], latch=True, tolerance=0.03, label="retreat"),
     ]
 
 

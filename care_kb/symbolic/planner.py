@@ -115,8 +115,6 @@ def plan(
     heuristic: str = "lmcut",
 ) -> PlanResult:
     """Plan for ``goal`` (PDDL text, checked: UserError; or literals) from the KB's state."""
-    from unified_planning.engines import CompilationKind, PlanGenerationResultStatus
-
     if search not in SEARCHES:
         raise UserError(f"unknown search {search!r}; expected one of: {', '.join(SEARCHES)}")
     if heuristic not in HEURISTICS:
@@ -127,30 +125,40 @@ def plan(
     name = planner_name(search, heuristic)
     optimal = is_optimal(search, heuristic)
     start = time.perf_counter()
-    problem = make_problem(kb, literals, facts=state(kb))
-    factory = dom.environment.factory
+    status, found = solve(make_problem(kb, literals, facts=state(kb)), search, heuristic)
+    seconds = time.perf_counter() - start
+    steps = tuple(dom.action(action).ground(args) for action, args in found)
+    return PlanResult(literals, status, steps if status == SOLVED else (), name, optimal, seconds)
+
+
+def solve(problem: Any, search: str = "astar", heuristic: str = "lmcut"
+          ) -> tuple[str, list[tuple[str, tuple[str, ...]]]]:
+    """Solve a unified-planning problem with pyperplan (negative conditions compiled away
+    first when it has any): the status (:data:`SOLVED`, :data:`UNSOLVABLE`,
+    :data:`NO_PLAN_FOUND`) and the plan as ``(action name, object names)`` of ``problem``'s own
+    actions. The KB's planner and goal recognition share it."""
+    from unified_planning.engines import CompilationKind, PlanGenerationResultStatus
+
+    factory = problem.environment.factory
+    compiled = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        with factory.Compiler(
-            problem_kind=problem.kind, compilation_kind=CompilationKind.NEGATIVE_CONDITIONS_REMOVING
-        ) as compiler:
-            compiled = compiler.compile(problem, CompilationKind.NEGATIVE_CONDITIONS_REMOVING)
+        if problem.kind.has_negative_conditions():
+            kind = CompilationKind.NEGATIVE_CONDITIONS_REMOVING
+            with factory.Compiler(problem_kind=problem.kind, compilation_kind=kind) as compiler:
+                compiled = compiler.compile(problem, kind)
         with factory.OneshotPlanner(
             name="pyperplan", params={"search": search, "heuristic": heuristic}
         ) as planner:
-            result = planner.solve(compiled.problem)
-    seconds = time.perf_counter() - start
-
+            result = planner.solve(problem if compiled is None else compiled.problem)
     status = result.status
     if status in (PlanGenerationResultStatus.SOLVED_SATISFICING, PlanGenerationResultStatus.SOLVED_OPTIMALLY):
-        lifted = result.plan.replace_action_instances(compiled.map_back_action_instance)
-        steps = tuple(
-            dom.action(ai.action.name).ground(tuple(str(p.object().name) for p in ai.actual_parameters))
-            for ai in lifted.actions
-        )
-        return PlanResult(literals, SOLVED, steps, name, optimal, seconds)
+        lifted = result.plan if compiled is None else result.plan.replace_action_instances(
+            compiled.map_back_action_instance)
+        return SOLVED, [(ai.action.name, tuple(str(p.object().name) for p in ai.actual_parameters))
+                        for ai in lifted.actions]
     if status == PlanGenerationResultStatus.UNSOLVABLE_PROVEN or (
         status == PlanGenerationResultStatus.UNSOLVABLE_INCOMPLETELY and search in _COMPLETE_SEARCHES
     ):
-        return PlanResult(literals, UNSOLVABLE, (), name, optimal, seconds)
-    return PlanResult(literals, NO_PLAN_FOUND, (), name, optimal, seconds)
+        return UNSOLVABLE, []
+    return NO_PLAN_FOUND, []

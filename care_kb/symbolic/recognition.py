@@ -33,7 +33,6 @@ import math
 import signal
 import threading
 import time
-import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -229,32 +228,15 @@ class Recognizer:
 def optimal_plan(problem: Any, goals: Sequence[Any]) -> list[Observation] | None:
     """An optimal plan for ``goals`` from ``problem``'s initial state (its own goal ignored), as
     ground actions; None when none exists (A* with LM-cut is complete and optimal)."""
-    from unified_planning.engines import CompilationKind, PlanGenerationResultStatus
+    from care_kb.symbolic.planner import SOLVED, solve
 
     problem = problem.clone()
     problem.clear_goals()
     for goal in goals:
         problem.add_goal(goal)
-    factory = problem.environment.factory
     problem.environment.credits_stream = None
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        if problem.kind.has_negative_conditions():
-            kind = CompilationKind.NEGATIVE_CONDITIONS_REMOVING
-            with factory.Compiler(problem_kind=problem.kind, compilation_kind=kind) as compiler:
-                compiled = compiler.compile(problem, kind)
-        else:
-            compiled = None
-        with factory.OneshotPlanner(name="pyperplan", params={"search": "astar", "heuristic": "lmcut"}
-                                    ) as planner:
-            result = planner.solve(problem if compiled is None else compiled.problem)
-    if result.status not in (PlanGenerationResultStatus.SOLVED_SATISFICING,
-                             PlanGenerationResultStatus.SOLVED_OPTIMALLY):
-        return None
-    plan = result.plan if compiled is None else result.plan.replace_action_instances(
-        compiled.map_back_action_instance)
-    return [Observation(ai.action.name, tuple(str(p.object().name) for p in ai.actual_parameters))
-            for ai in plan.actions]
+    status, steps = solve(problem)
+    return [Observation(name, args) for name, args in steps] if status == SOLVED else None
 
 
 def compile_observations(problem: Any, observations: Sequence[Observation]) -> tuple[Any, Any]:

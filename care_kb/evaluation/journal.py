@@ -34,10 +34,6 @@ FORMAT = 1
 Key = TrialKey
 
 
-def result_key(result: TrialResult) -> Key:
-    return result.key
-
-
 def config_from_dict(data: dict[str, Any], source: str) -> StudyConfig:
     """The StudyConfig ``StudyConfig.to_dict`` wrote (``workers`` is the resumer's own choice)."""
     try:
@@ -57,7 +53,7 @@ class Journal:
 
     def __init__(self, out: Path, config: StudyConfig, done: Iterable[TrialResult] = ()) -> None:
         self.out, self.config = out, config
-        self.done: dict[Key, TrialResult] = {result_key(r): r for r in done}
+        self.done: dict[Key, TrialResult] = {r.key: r for r in done}
         self._file: IO[str] | None = None
 
     @classmethod
@@ -92,7 +88,7 @@ class Journal:
         self._file.write(json.dumps(result.to_dict(), separators=(",", ":")) + "\n")
         self._file.flush()
         os.fsync(self._file.fileno())
-        self.done[result_key(result)] = result
+        self.done[result.key] = result
 
     def close(self) -> None:
         if self._file is not None:
@@ -125,5 +121,5 @@ def read(out: Path) -> tuple[StudyConfig, list[TrialResult]]:
             if number == len(lines):  # the last line, cut short by the interruption: run it again
                 break
             raise UserError(f"{trials_path}:{number}: not a trial result ({exc})") from None
-        results[result_key(result)] = result
+        results[result.key] = result
     return config, list(results.values())

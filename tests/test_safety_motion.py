@@ -188,19 +188,31 @@ def test_a_zero_command_after_engaging_a_pick_moves_nothing() -> None:
 
 SCENES = ("pouring", "wiping", "drawer", "breakfast", "sponge_table")
 HELD = ("joint_position", "joint_velocity", "joint_acceleration", "hand_linear_speed",
-        "hand_angular_speed", "zero_command", "autonomous_distance", "held_penetration")
-"""The audit's invariants of items 1–4 a property test asserts (``arm_penetration`` and
-``launched`` are measured by benchmarks/safety.py: see BENCHMARKS.md for what they leave)."""
+        "hand_angular_speed", "zero_command", "autonomous_distance", "arm_penetration",
+        "held_penetration", "launched")
+"""The audit's invariants of items 1–4, all of which a property test asserts."""
 
 component = st.floats(-0.4, 0.4)
 command = st.one_of(
     st.lists(component, min_size=6, max_size=6),
     st.just([0.0] * 6), st.none(),
-    st.sampled_from([[math.nan] * 6, [1e3, 0, 0, 0, 0, 0], "bad"]))
+    st.sampled_from([[math.nan] * 6, [1e3, 0, 0, 0, 0, 0], "bad"]),
+    st.tuples(st.just("toward"), st.integers(0, 20), st.floats(0.05, 0.25)))
+"""Twists, zero, the deadman, bad input — and heading at a speed for an object's middle (by
+index into the scene's objects), which is what brings the hand into contact."""
 segment = st.tuples(command, st.integers(1, 60))
 
 
-@settings(max_examples=6, deadline=None, derandomize=True)
+def twist_for(s: Session, command: object) -> object:
+    if not (isinstance(command, tuple) and command[0] == "toward"):
+        return command
+    names = sorted(s.sim.objects)
+    d = s.sim.object_pose(names[command[1] % len(names)])[:3, 3] - s.controller.ee[:3, 3]
+    n = float(np.linalg.norm(d))
+    return [*(command[2] * d / n if n > 1e-3 else np.zeros(3)), 0.0, 0.0, 0.0]
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
 @given(scene=st.sampled_from(SCENES), mode=st.sampled_from(["shared", "direct"]),
        dt=st.sampled_from([0.002, 0.01, 0.03, 0.1]), segments=st.lists(segment, min_size=3, max_size=10))
 def test_no_command_stream_breaks_the_motion_limits(scene: str, mode: str, dt: float,
@@ -210,7 +222,7 @@ def test_no_command_stream_breaks_the_motion_limits(scene: str, mode: str, dt: f
         steps = 0
         for twist, n in segments:
             for _ in range(n):
-                audit.after(s.step(twist, dt), dt)
+                audit.after(s.step(twist_for(s, twist), dt), dt)
                 steps += 1
                 if steps >= 300:
                     break

@@ -24,7 +24,15 @@ from care_kb.geometry import rotation_angle
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.robot import Kinematics
 from care_kb.robot.limits import JointLimits, JointStep, brake_step, limit_joint_step
-from care_kb.sim.contacts import PRESS_LIMIT, PUSH_LIMIT, PUSH_TILT, ContactMonitor, Contacts, deeper
+from care_kb.sim.contacts import (
+    PRESS_LIMIT,
+    PUSH_LIMIT,
+    PUSH_TILT,
+    ContactMonitor,
+    Contacts,
+    deeper,
+    deepest,
+)
 from care_kb.sim.executor import Executor
 
 Array = np.ndarray
@@ -270,7 +278,7 @@ class MotionControl:
         is not meant to touch: then brake instead (a ``contact_hold``) and hold the command."""
         self.sim.set_joint_targets(step.q)
         contacts = self._contacts_now(step, ee_new, dt)
-        pressed = [] if braking else self._pressing(contacts)
+        pressed = [] if braking else self._pressing(contacts, ee_new)
         escape = self._escape(step, ee_new, dt) if pressed else None
         if escape is not None:  # the elbow swung clear, the hand where it was going
             step, ee_new, contacts = escape
@@ -334,38 +342,53 @@ class MotionControl:
             return None
         self.sim.set_joint_targets(swung.q)
         contacts = self._contacts_now(swung, ee_new, dt)
-        if self._pressing(contacts):
+        if self._pressing(contacts, ee_new):
             self.sim.set_joint_targets(step.q)
             return None
         return swung, ee_new, contacts
 
     def _contacts_now(self, step: JointStep, ee_new: Array, dt: float) -> Contacts:
-        """The contacts one step further at the same joint velocity (the arm is put there for
-        the check, then back at ``step``): a stop from here brakes within about that much, so
-        what it would press into it must not start moving to — a 10 Hz loop moves the hand
-        2 cm a step. Only when something is that near at all (the hand's chord and its turn
-        over the fingers' reach bound how far any link moves in a step)."""
+        """The deeper of the contacts at ``step`` (where the arm is put when this is called)
+        and where the arm would come to rest if it braked from it (put there for the check,
+        then back): what it would press into it must not start moving to, and a long step
+        can swing a finger through a bottle to a pose clear of it. The rest pose is one step
+        further at the same joint velocity, or half the stopping time ahead when braking takes
+        longer than a step (the whole joint velocity brakes at once, so every joint travels
+        ``v · t_stop / 2``: at 1 kHz the stop from 0.2 m/s is millimetres, not one step's 0.2).
+        Only when something is that near at all (the hand's chord and its turn over the
+        fingers' reach bound how far any link moves)."""
+        velocity = np.asarray(step.velocity)
+        t_stop = max(abs(float(v)) / a for v, a in zip(velocity, self.joint_limits.acceleration, strict=True))
+        ahead_t = max(dt, 0.5 * t_stop)
         v, w = step_speeds(self.ee, ee_new, 1.0)
-        if not self.contacts.near(self.sim.bound, v + w * LINK_REACH + NEAR_MARGIN):
+        reach = (v + w * LINK_REACH) * ahead_t / dt
+        if not self.contacts.near(self.sim.bound, reach + NEAR_MARGIN):
             return Contacts({}, {})
-        ahead = np.clip(step.q + np.asarray(step.velocity) * dt, self.kin.robot.lower, self.kin.robot.upper)
+        may_touch = self._may_touch()
+        here = self.contacts.depths(may_touch, self.sim.bound, self._graspable)
+        ahead = np.clip(step.q + velocity * ahead_t, self.kin.robot.lower, self.kin.robot.upper)
         self.sim.set_joint_targets(ahead)
-        contacts = self.contacts.depths(self._may_touch(), self.sim.bound, self._graspable)
+        there = self.contacts.depths(may_touch, self.sim.bound, self._graspable)
         self.sim.set_joint_targets(step.q)
-        return contacts
+        return deepest(here, there)
 
-    def _pressing(self, contacts: Contacts) -> list[str]:
+    def _pressing(self, contacts: Contacts, ee_new: Array) -> list[str]:
         """What this step presses into further than the step before did: a link into what the
         hand may not touch, the held object into a support, or the hand pushing a graspable
-        object on when it has already moved it :data:`PUSH_LIMIT` from where the touch began."""
+        object on when it has already moved it :data:`PUSH_LIMIT` (or tipped it
+        :data:`PUSH_TILT`) from where the touch began. Pushing on is deepening the touch or
+        moving the hand toward the object while touching it: a bottle tipping away ahead of
+        the hand keeps the touch's depth, and is still being pushed over."""
         before = self._contacts
         pressed = deeper(before.pressed, contacts.pressed)
+        hand, heading = self.ee[:3, 3], ee_new[:3, 3] - self.ee[:3, 3]
         for name, depth in contacts.touched.items():
-            if depth <= before.touched.get(name, 0.0):
-                continue  # not pushing on (at most sliding along it, or backing off)
+            now = self.sim.object_pose(name)
+            toward = float(heading @ (now[:3, 3] - hand)) > 0.0
+            if depth <= before.touched.get(name, 0.0) and not toward:
+                continue  # not pushing on (backing off, or at rest while it leans on the hand)
             began = self._touch_started.get(name)
             start = began[0] if began is not None else None
-            now = self.sim.object_pose(name)
             if contacts.touched[name] > PRESS_LIMIT or (start is not None and (
                     float(np.linalg.norm(now[:3, 3] - start[:3, 3])) > PUSH_LIMIT
                     or rotation_angle(now, start) > PUSH_TILT)):

@@ -7,8 +7,11 @@ frames ``ee``, ``thumb``, ``forefinger`` are URDF links read with ``getLinkState
 
 Two ways to move: ``dynamic`` — position control with the URDF's effort and velocity limits,
 the arm gets there over the following steps; ``kinematic`` — ``resetJointState`` puts it
-there at once and every step puts it back (teleoperation: the controller's IK output is the
-truth, physics only moves the free objects).
+there at once (what the controller's contact check and FK read), and over the physics steps
+that follow sweeps it there from where the last ones left it, at that speed (:meth:`SimArm.sweep`),
+ending at rest on the targets (teleoperation: the controller's IK output is the truth, physics
+only moves the free objects, pushed by the arm at the arm's speed through compliant contacts:
+:data:`CONTACT_STIFFNESS`).
 """
 
 from __future__ import annotations
@@ -42,6 +45,14 @@ scene's objects and away from the joint limits."""
 
 POSITION_GAIN = 0.3
 """PyBullet's position-control gain for the arm (``positionGains``)."""
+CONTACT_STIFFNESS = 1000.0
+"""N/m: the arm's links (the hand's pads among them) meet things as a spring of this stiffness
+(PyBullet's ``contactStiffness``), not as a rigid body that the solver's penetration recovery
+pushes out of an overlap — which, with the kinematic arm resting a few millimetres inside a
+bottle it touched, tipped the bottle over in seconds. 1000 N/m puts 1.5 N (what slides a
+0.3 kg bottle) at 1.5 mm and 6 N at the contact hold's 6 mm: a touch the hold bounds."""
+CONTACT_DAMPING = 30.0
+"""N·s/m: about critical (2√(k·m)) for the 0.3 kg bottle, so a touch does not ring."""
 
 
 class SimArm:
@@ -70,6 +81,9 @@ class SimArm:
         if missing:
             raise ValueError(f"{robot.urdf} lacks {', '.join(missing)}")
         self.link_index = links
+        for j in range(-1, p.getNumJoints(self.body, physicsClientId=client)):
+            p.changeDynamics(self.body, j, contactStiffness=CONTACT_STIFFNESS,
+                             contactDamping=CONTACT_DAMPING, physicsClientId=client)
         self.arm_joints = [joints[n] for n in ARM_JOINTS]
         self.finger_joints = [joints[n] for n in FINGER_JOINTS]
         self.ee_link = links[EE_FRAME]
@@ -80,6 +94,7 @@ class SimArm:
                            if j >= last_arm]
         self.q_target = np.array(HOME_Q, dtype=float)
         self.finger_target = np.array([MAX_OPENING / 2, MAX_OPENING / 2])
+        self._swept_from = self._targets()
         # What every motor command repeats (it runs every control step): built once.
         self._motors = self.arm_joints + self.finger_joints
         self._motor_args = {"targetVelocities": [0.0] * len(self._motors),
@@ -97,6 +112,7 @@ class SimArm:
             p.resetJointState(self.body, j, float(v), 0.0, physicsClientId=self.client)
         if fingers is not None:
             self.set_fingers(fingers, "kinematic")
+        self._swept_from = self._targets()
         self._hold()
 
     def command(self, q: npt.ArrayLike, mode: Mode) -> None:
@@ -124,8 +140,26 @@ class SimArm:
                                     **self._motor_args)
 
     def enforce(self) -> None:
-        """Kinematic mode, after a physics step: back onto the targets, at rest."""
-        self._put(self._motors, self.q_target.tolist() + self.finger_target.tolist())
+        """Kinematic mode, after the physics steps: on the targets, at rest."""
+        self._put(self._motors, self._targets())
+        self._swept_from = self._targets()
+
+    def sweep(self, i: int, n: int, time_step: float) -> None:
+        """Kinematic mode, before physics step ``i`` of ``n``: the arm where it is on its
+        way from where the last physics steps left it to the targets, moving at that way's
+        speed — so that what it touches is pushed at the arm's own speed, as by a stiff
+        position-controlled arm, not flung out of an overlap by the solver's penetration
+        recovery (a body put inside another at rest is pushed out with no bound on speed,
+        and keeps being pushed while the arm rests against it)."""
+        start, end = self._swept_from, self._targets()
+        f = i / n
+        positions = [a + f * (b - a) for a, b in zip(start, end, strict=True)]
+        velocities = [(b - a) / (n * time_step) for a, b in zip(start, end, strict=True)]
+        p.resetJointStatesMultiDof(self.body, self._motors, [[v] for v in positions],
+                                   [[v] for v in velocities], physicsClientId=self.client)
+
+    def _targets(self) -> list[float]:
+        return self.q_target.tolist() + self.finger_target.tolist()
 
     def _put(self, joints: list[int], values: list[float]) -> None:
         """Joints at ``values``, at rest, at once: one PyBullet call for all of them (what a

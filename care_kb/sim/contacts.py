@@ -36,6 +36,11 @@ from care_kb.sim.scene import Scene
 
 ARM_TOUCH = 1e-3
 """Penetration (m) of a robot link into an object from which it counts as a contact."""
+HAND_TOUCH = 0.0
+"""Penetration (m) from which the hand touching a graspable object it is not grasping counts
+as a touch: any. Through the arm's compliant contacts (``sim.arm.CONTACT_STIFFNESS``) a
+millimetre is a newton, enough to tip a bottle pushed near its top, so the push limits below
+must see the touch from its first contact."""
 HELD_PRESS = 1e-2
 """Penetration (m) of the held object into another object from which it counts."""
 PUSH_LIMIT = 0.01
@@ -109,7 +114,7 @@ class ContactMonitor:
                     self._deepest(out.touched, name, points, ARM_TOUCH)
                     points = ()
                 elif name in graspable:
-                    self._deepest(out.touched, name, [q for q in points if q[3] in hand], ARM_TOUCH)
+                    self._deepest(out.touched, name, [q for q in points if q[3] in hand], HAND_TOUCH)
                     points = [q for q in points if q[3] not in hand]
                 self._deepest(out.pressed, name, points, ARM_TOUCH)
             if held_body is not None and body not in meant:
@@ -153,6 +158,13 @@ SLIDE_TOLERANCE = 2e-4
 held object carried along the desk at the depth it has)."""
 PRESS_LIMIT = 5e-3
 """Beyond this depth past its threshold (m), any deepening counts: slow pressing adds up."""
+
+
+def deepest(a: Contacts, b: Contacts) -> Contacts:
+    """Per object, the deeper of two measurements (the arm at two poses)."""
+    def each(x: dict[str, float], y: dict[str, float]) -> dict[str, float]:
+        return {n: max(x.get(n, 0.0), y.get(n, 0.0)) for n in x.keys() | y.keys()}
+    return Contacts(each(a.pressed, b.pressed), each(a.touched, b.touched))
 
 
 def deeper(before: dict[str, float], after: dict[str, float]) -> list[str]:

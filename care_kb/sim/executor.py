@@ -215,9 +215,13 @@ class Executor:
         if n < 0:
             raise ValueError(f"step count must be ≥ 0, got {n}")
         arm = self.scene.arm
-        for _ in range(int(n)):
-            p.stepSimulation(physicsClientId=self.client)
+        n = int(n)
+        for i in range(n):
             if self.mode == "kinematic":
+                arm.sweep(i, n, self.time_step)
+                self.hand.follow(self.mode)
+            p.stepSimulation(physicsClientId=self.client)
+            if self.mode == "kinematic" and i == n - 1:
                 arm.enforce()
             self.hand.follow(self.mode)
 

@@ -32,6 +32,7 @@ import numpy as np
 from care_kb.control.sight import far_end, visible_top
 from care_kb.control.tasks import (
     GLASS,
+    PATIENCE,
     pick_place_spot,
     poured_enough,
     seen_stream,
@@ -144,8 +145,8 @@ def _pick(kb: KnowledgeBase, name: str) -> tuple[list[DirectGoal], Array]:
     pre = make_pose(grasp[:3, :3], in_front) if kb.value(name, CARE.symmetryAxis) is not None \
         else _raised(grasp, 0.10)
     goals = [
-        _g(_fixed(pre), f"line up with {name}", False, tolerance=0.02, dwell=0.1),
-        _g(_fixed(grasp), f"reach {name}", False, tolerance=GRASP_TOLERANCE, dwell=0.1),
+        _g(_fixed(pre), f"line up with {name}", False, tolerance=0.02, dwell=0.1, patience=PATIENCE),
+        _g(_fixed(grasp), f"reach {name}", False, tolerance=GRASP_TOLERANCE, dwell=0.1, patience=PATIENCE),
         _g(_fixed(grasp), f"grip {name}", True, done=_held(name), timeout=3.0),
         _g(_fixed(_raised(grasp, 0.15)), "lift", True, tolerance=0.02, dwell=0.1),
     ]
@@ -155,7 +156,8 @@ def _pick(kb: KnowledgeBase, name: str) -> tuple[list[DirectGoal], Array]:
 def _put_down(name: str, at: Array, *, carry_height: float = 0.10) -> list[DirectGoal]:
     """Carry ``name`` above ``at``, lower it onto ``at``, let go, move the hand away."""
     return [
-        _g(_object_to(name, _raised(at, carry_height)), "carry", True, tolerance=0.02, dwell=0.1),
+        _g(_object_to(name, _raised(at, carry_height)), "carry", True, tolerance=0.02, dwell=0.1,
+           patience=PATIENCE),
         _g(_object_to(name, at), "put down", True, tolerance=GRASP_TOLERANCE, dwell=0.2),
         _g(_here, "let go", False, done=_free, timeout=3.0, latch=True),
         _g(lambda o: _raised(_here(o), 0.12), "retreat", False, latch=True, tolerance=0.03),

@@ -40,6 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from worlds import describe, make_world
 
+from care_kb.cli.options import add_option, progress_from
 from care_kb.kb import KnowledgeBase
 from care_kb.kb.loading import scene_names
 from care_kb.symbolic.domain import domain
@@ -65,10 +66,14 @@ def stats(samples: list[float]) -> dict[str, float]:
     return {"median_ms": round(statistics.median(ordered), 3), "p99_ms": round(p99, 3)}
 
 
+ECHO: Callable[[str], None] = print
+"""Where result lines go: ``main`` points it at its progress's ``echo``, which keeps the bar whole."""
+
+
 def emit(record: dict[str, Any], as_json: bool) -> None:
     record = {"bench": "grounding", **record}
     if as_json:
-        print(json.dumps(record), flush=True)
+        ECHO(json.dumps(record))
     else:
         extra = ""
         if "baseline_median_ms" in record:
@@ -77,11 +82,8 @@ def emit(record: dict[str, Any], as_json: bool) -> None:
                 f"  speedup {record['speedup']:.1f}x"
             )
         count = f"  actions {record['actions']}" if "actions" in record else ""
-        print(
-            f"{record['case']:<28} n={record['n']:<3} median {record['median_ms']:9.2f} ms"
-            f"  p99 {record['p99_ms']:9.2f} ms{count}{extra}",
-            flush=True,
-        )
+        ECHO(f"{record['case']:<28} n={record['n']:<3} median {record['median_ms']:9.2f} ms"
+             f"  p99 {record['p99_ms']:9.2f} ms{count}{extra}")
 
 
 def ground_case(case: str, kb: KnowledgeBase, n: int, n_baseline: int, as_json: bool, **extra: Any) -> None:
@@ -113,14 +115,20 @@ def ground_case(case: str, kb: KnowledgeBase, n: int, n_baseline: int, as_json: 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer repetitions, sizes 10 and 30")
-    parser.add_argument("--json", action="store_true", help="one JSON object per line and case")
+    add_option(parser, "--quick", "fewer repetitions, sizes 10 and 30")
+    add_option(parser, "--json", "one per case (else a line of text per case)")
     parser.add_argument("--sizes", default=None, help="generated world sizes (default 10,30,100)")
-    parser.add_argument("--seed", type=int, default=0)
+    add_option(parser, "--seed", "of the generated worlds", type=int, default=0)
+    add_option(parser, "--progress")
     args = parser.parse_args(argv)
+    global ECHO
+    progress = progress_from(args)
+    ECHO = progress.echo
     sizes = [int(s) for s in (args.sizes or ("10,30" if args.quick else "10,30,100")).split(",")]
     reps, base_reps = (3, 1) if args.quick else (20, 5)
 
+    progress.start("grounding", len(scene_names()) + len(sizes),
+                   work=len(scene_names()) * 10 + sum(sizes))  # a world's cost grows with its size
     start = time.perf_counter()
     domain()
     emit({"case": "domain_parse", "n": 1, **stats([(time.perf_counter() - start) * 1000.0])}, args.json)
@@ -132,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         samples, _ = timed(functools.partial(make_problem, kb), reps)
         emit({"case": f"{scene}/problem", "n": reps, **stats(samples)}, args.json)
         ground_case(f"{scene}/ground", kb, reps, base_reps, args.json)
+        progress.advance(scene, work=10)
 
     for size in sizes:
         kb = make_world(size, seed=args.seed)
@@ -143,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
         )
         base = base_reps if size < 100 else max(1, base_reps // 2)
         ground_case(f"world_{size}/ground", kb, world_reps, base, args.json, seed=args.seed, classes=counts)
+        progress.advance(f"world of {size} objects", work=size)
+    progress.finish()
     return 0
 
 

@@ -40,6 +40,7 @@ from collections.abc import Callable
 import numpy as np
 import pybullet as pb
 
+from care_kb.cli.options import add_option, progress_from
 from care_kb.robot import (
     ARM_JOINTS,
     EE_FRAME,
@@ -187,10 +188,11 @@ def run_case(name: str, kin: Kinematics, targets: list[np.ndarray], seeds: list[
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="500 targets instead of 10,000")
-    parser.add_argument("--json", action="store_true", help="one JSON object per case and line")
+    add_option(parser, "--quick", "500 targets instead of 10,000")
+    add_option(parser, "--json", "one per case (else a line of text per case)")
     parser.add_argument("--n", type=int, help="number of targets (overrides --quick)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (reported)")
+    add_option(parser, "--seed", "of the targets, the warm seeds and the restarts", type=int, default=0)
+    add_option(parser, "--progress")
     args = parser.parse_args(argv)
     n = args.n or (500 if args.quick else 10_000)
 
@@ -215,12 +217,20 @@ def main(argv: list[str] | None = None) -> int:
     def ik_wall(target: np.ndarray, q0: np.ndarray | None) -> np.ndarray:
         return wall_solver.solve(target, q0).q
 
-    cases = [
-        run_case("cold_mid_seed", kin, targets, [None] * n, ik, baseline, args.seed),
-        run_case("cold_mid_seed_wall", kin, targets, [None] * n, ik_wall, baseline, args.seed,
-                 clock="wall", restarts=True),
-        run_case("warm_teleop", kin, targets, list(warm), ik, baseline, args.seed),
+    runs: list[tuple[str, Callable[[], dict[str, object]]]] = [
+        ("cold_mid_seed", lambda: run_case("cold_mid_seed", kin, targets, [None] * n, ik, baseline,
+                                           args.seed)),
+        ("cold_mid_seed_wall", lambda: run_case("cold_mid_seed_wall", kin, targets, [None] * n, ik_wall,
+                                                baseline, args.seed, clock="wall", restarts=True)),
+        ("warm_teleop", lambda: run_case("warm_teleop", kin, targets, list(warm), ik, baseline, args.seed)),
     ]
+    cases = []
+    with progress_from(args) as progress:  # the restarts case costs about two of the others
+        progress.start("ik", len(runs), work=4)
+        for name, measure in runs:
+            cases.append(measure())
+            progress.advance(f"{name}: solve rate {cases[-1]['solve_rate']:.2%}",
+                             work=2 if name == "cold_mid_seed_wall" else 1)
     baseline.close()
     for case in cases:
         if args.json:

@@ -54,6 +54,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from worlds import make_world
 
+from care_kb.cli.options import add_option, progress_from
 from care_kb.inference import DEFAULT_REACH, GeometricRegistry, IntentionEngine
 from care_kb.inference.points import DistancePoints
 from care_kb.inference.sync import within_reach
@@ -447,10 +448,11 @@ def bench_size(n: int, args: argparse.Namespace) -> list[dict[str, Any]]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="fewer repetitions; whole world only up to 100")
-    parser.add_argument("--json", action="store_true", help="one JSON object per line and case")
+    add_option(parser, "--quick", "fewer repetitions; whole world only up to 100")
+    add_option(parser, "--json", "one per case and size (else a Python dict each)")
     parser.add_argument("--sizes", default="10,100,1000")
-    parser.add_argument("--seed", type=int, default=0)
+    add_option(parser, "--seed", "of the generated worlds and the queries", type=int, default=0)
+    add_option(parser, "--progress")
     parser.add_argument("--rooms", type=int, default=3)
     parser.add_argument("--reach", type=float, default=DEFAULT_REACH)
     args = parser.parse_args(argv)
@@ -461,13 +463,13 @@ def main(argv: list[str] | None = None) -> int:
     header = {"bench": "inference", "case": "setup", "seed": args.seed, "rooms": args.rooms,
               "reach_m": args.reach, "sizes": sizes, "quick": args.quick}
     print(json.dumps(header) if args.json else header, flush=True)
-    for n in sizes:
-        for line in bench_size(n, args):
-            if args.json:
-                print(json.dumps(line), flush=True)
-            else:
-                figures = {k: v for k, v in line.items() if k not in ("bench",)}
-                print(figures, flush=True)
+    with progress_from(args) as progress:
+        progress.start("inference", len(sizes), work=sum(sizes))  # a world's cost grows with its size
+        for n in sizes:
+            for line in bench_size(n, args):
+                progress.echo(json.dumps(line) if args.json
+                              else str({k: v for k, v in line.items() if k not in ("bench",)}))
+            progress.advance(f"{n} objects", work=n)
     return 0
 
 

@@ -48,6 +48,7 @@ import pyshacl
 from rdflib import RDF, Graph, Literal, URIRef
 from rdflib.plugins.sparql import prepareUpdate
 
+from care_kb.cli.options import add_option, progress_from
 from care_kb.geometry import translation
 from care_kb.kb import CARE, PREFIXES, WORLD, KnowledgeBase, fastshacl
 from care_kb.kb.objects import add_pose
@@ -288,39 +289,37 @@ def bench_size(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help="fewer repetitions; validate_world at 100 objects only (make bench)",
-    )
-    parser.add_argument("--json", action="store_true", help="one JSON object per line and case")
+    add_option(parser, "--quick", "fewer repetitions; validate_world at 100 objects only (make bench)")
+    add_option(parser, "--json", "one per case and size (else a line of text each)")
     parser.add_argument("--sizes", default="100,1000,10000", help="world sizes (objects), comma-separated")
     parser.add_argument("--n", type=int, default=None, help="repetitions per case (default 200, quick 30)")
-    parser.add_argument("--seed", type=int, default=0)
+    add_option(parser, "--seed", "of the generated worlds and the queried objects", type=int, default=0)
+    add_option(parser, "--progress")
     args = parser.parse_args(argv)
     reps = args.n or (30 if args.quick else 200)
     rng = random.Random(args.seed)
     sizes = [int(s) for s in args.sizes.split(",") if s]
     if not args.json:
         print(f"# kb benchmark, seed {args.seed}, {reps} repetitions")
+    progress = progress_from(args)
+    progress.start("kb", len(sizes), work=sum(sizes))  # a world's cost grows with its size
     for size in sizes:
         # 10,000 objects: the class selects return 5,000 rows, a second each: fewer repetitions
         size_reps = reps if size <= 1000 else max(10 if args.quick else 20, reps // 10)
         for row in bench_size(size, size_reps, rng, validate_up_to=100 if args.quick else 1000):
             row["seed"] = args.seed
             if args.json:
-                print(json.dumps(row), flush=True)
+                progress.echo(json.dumps(row))
             else:
                 base = (
                     f"  vs {row['baseline']} {row['baseline_median_ms']:.3f} ms (x{row['speedup']})"
                     if "baseline" in row
                     else ""
                 )
-                print(
-                    f"{row['case']:<18} {size:>6} objects  median {row['median_ms']:9.3f} ms  "
-                    f"p99 {row['p99_ms']:9.3f} ms{base}",
-                    flush=True,
-                )
+                progress.echo(f"{row['case']:<18} {size:>6} objects  median {row['median_ms']:9.3f} ms  "
+                              f"p99 {row['p99_ms']:9.3f} ms{base}")
+        progress.advance(f"{size} objects", work=size)
+    progress.finish()
     return 0
 
 

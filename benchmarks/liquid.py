@@ -27,11 +27,13 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from care_kb.cli.options import add_option, progress_from
 from care_kb.control.controller import READ_BACK_PERIOD
 from care_kb.control.run import run
 from care_kb.control.session import Session
 from care_kb.control.tasks import task
 from care_kb.devices.scripted import ScriptedOperator
+from care_kb.progress import Progress
 from care_kb.sim.world_facts import FactObserver
 
 DT = 0.01
@@ -57,7 +59,7 @@ def _timed(fn: Callable[..., Any], into: list[float]) -> Callable[..., Any]:
     return wrapper
 
 
-def measure(seconds: float, seed: int) -> dict[str, list[float]]:
+def measure(seconds: float, seed: int, progress: Progress | None = None) -> dict[str, list[float]]:
     liquid: list[float] = []
     pouring: list[float] = []
     facts: list[float] = []
@@ -84,6 +86,8 @@ def measure(seconds: float, seed: int) -> dict[str, list[float]]:
 
             def record(report: object) -> None:
                 pipeline.append(session.controller.timings["pipeline_cpu"] * 1000.0)
+                if progress is not None:
+                    progress.advance()
 
             run(session, the_task, operator, seconds=seconds, dt=DT, on_step=record)
     finally:
@@ -94,12 +98,15 @@ def measure(seconds: float, seed: int) -> dict[str, list[float]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="one pour, a shorter time limit")
-    parser.add_argument("--json", action="store_true", help="one JSON object per line and case")
-    parser.add_argument("--seed", type=int, default=0)
+    add_option(parser, "--quick", "a 40 s time limit instead of 60 s")
+    add_option(parser, "--json", "one per case (else a Python dict per case)")
+    add_option(parser, "--seed", "of the session and the simulated person", type=int, default=0)
+    add_option(parser, "--progress")
     args = parser.parse_args()
     seconds = 40.0 if args.quick else 60.0
-    groups = measure(seconds, args.seed)
+    with progress_from(args) as progress:  # in control steps, up to the time limit's
+        progress.start("liquid", round(seconds / DT))
+        groups = measure(seconds, args.seed, progress)
     load = round(os.getloadavg()[0], 2)
     rows = []
     for case in ("liquid_step", "liquid_step_pouring", "observed_facts"):
@@ -115,7 +122,7 @@ def main() -> None:
                  "median_ms": round(per_step, 4), "baseline": "pipeline_cpu",
                  "baseline_median_ms": round(base, 4), "speedup": round(base / per_step, 1), "load": load})
     for row in rows:
-        print(json.dumps(row) if args.json else row)
+        print(json.dumps(row) if args.json else row, flush=True)
 
 
 if __name__ == "__main__":

@@ -29,11 +29,13 @@ from typing import Any
 
 import numpy as np
 
+from care_kb.cli.options import add_option, progress_from
 from care_kb.inference import IntentionEngine, Motion
 from care_kb.kb import KnowledgeBase
 from care_kb.kb.editing import add_object, pose_at
 from care_kb.kb.holding import put_in_hand
 from care_kb.kb.namespaces import CARE
+from care_kb.progress import Progress
 
 
 def _timed(fn: Any, n: int) -> list[float]:
@@ -79,42 +81,56 @@ def _case(name: str, kb: KnowledgeBase, hand: np.ndarray, held: str | None, n: i
             "baseline": "rank", "baseline_median_ms": round(base, 4), "ratio": round(med / base, 3)}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args(argv)
-    n = 500 if args.quick else 5000
-    lines = []
+def cases(n: int, quick: bool, progress: Progress) -> list[dict[str, Any]]:
+    """Every case, ``n`` updates each; ``progress`` told of each as it ends."""
+    lines: list[dict[str, Any]] = []
+    extras = (5,) if quick else (5, 20)
+    progress.start("posterior", 4 + len(extras))
+
+    def measured(line: dict[str, Any]) -> None:
+        lines.append(line)
+        progress.advance(f"{line['case']}: median {line['median_ms']:.4f} ms")
+
     kb = KnowledgeBase.from_scene("two_cups_symmetric")
     hand = pose_at(0.55, 0.05, 0.95)
-    lines.append(_case("update_pick_3", kb, hand, None, n))
+    measured(_case("update_pick_3", kb, hand, None, n))
 
     kb = KnowledgeBase.from_scene("two_cups_symmetric")
     bottle = kb.pose("bottle")
     bottle[2, 3] += 0.15
     put_in_hand(kb, "bottle", bottle)
     hand = bottle @ kb.grasps("bottle")[0].frame
-    lines.append(_case("update_holding_3", kb, hand, "bottle", n))
+    measured(_case("update_holding_3", kb, hand, "bottle", n))
 
     kb = KnowledgeBase.from_scene("sponge_table")
     sponge = kb.pose("sponge")
     sponge[2, 3] = 0.76  # inside the sweep band
     hand = sponge @ kb.grasps("sponge")[0].frame
     kb.set_pose("sponge", sponge)
-    lines.append(_case("update_sponge_2", kb, hand, "sponge", n))
+    measured(_case("update_sponge_2", kb, hand, "sponge", n))
 
     kb = KnowledgeBase.from_scene("sponge_table")  # where it starts, 14 cm up: in the sweep's fade
     sponge = kb.pose("sponge")
     hand = sponge @ kb.grasps("sponge")[0].frame
-    lines.append(_case("update_sponge_fade_2", kb, hand, "sponge", n))
+    measured(_case("update_sponge_fade_2", kb, hand, "sponge", n))
 
-    for extra in (5, 20) if not args.quick else (5,):
+    for extra in extras:
         kb = KnowledgeBase.from_scene("two_cups_symmetric")
         for i in range(extra):
             add_object(kb, f"mug{i}", CARE.Cup, on="desk")
-        lines.append(_case(f"update_cups_{extra + 3}", kb, pose_at(0.55, 0.05, 0.95), None, n))
+        measured(_case(f"update_cups_{extra + 3}", kb, pose_at(0.55, 0.05, 0.95), None, n))
+    return lines
 
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_option(parser, "--quick", "500 updates a case instead of 5,000")
+    add_option(parser, "--json", "one per case (else a line of text per case)")
+    add_option(parser, "--progress")
+    args = parser.parse_args(argv)
+    n = 500 if args.quick else 5000
+    with progress_from(args) as progress:
+        lines = cases(n, args.quick, progress)
     for line in lines:
         if args.json:
             print(json.dumps(line))

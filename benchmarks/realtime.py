@@ -19,6 +19,7 @@ import json
 import os
 import socket
 
+from care_kb.cli.options import add_option, progress_from
 from care_kb.control.run import run
 from care_kb.control.session import Session
 from care_kb.control.tasks import task
@@ -58,22 +59,28 @@ def measure(rate: float, seconds: float, paced: bool, view: bool = False) -> dic
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="5 simulated seconds a case, not 20")
-    parser.add_argument("--json", action="store_true", help="one JSON object per line and case")
+    add_option(parser, "--quick", "5 simulated seconds a case, not 20")
+    add_option(parser, "--json", "one per case (else a line of text per case)")
+    add_option(parser, "--progress")
     args = parser.parse_args()
     seconds = 5.0 if args.quick else 20.0
-    baseline = measure(100.0, seconds, paced=False)
     cases = [("paced_100hz", 100.0, False), ("paced_250hz", 250.0, False), ("paced_500hz", 500.0, False),
              ("paced_100hz_view", 100.0, True)]
+    progress = progress_from(args)  # success: the simulated person's pour succeeded
+    progress.start("realtime", 1 + len(cases))
+    baseline = measure(100.0, seconds, paced=False)
+    progress.advance("unpaced_100hz (the baseline)", bool(baseline["success"]))
     for case, rate, view in cases:
         row = measure(rate, seconds, paced=True, view=view)
+        progress.advance(f"{case}: real-time factor {row['realtime_factor']}", bool(row["success"]))
         out = {"bench": "realtime", "case": case, "rate_hz": rate, "seconds": seconds, **row,
                "baseline": "unpaced_100hz", "baseline_median_ms": baseline["median_ms"],
                "baseline_realtime_factor": baseline["realtime_factor"],
                "load": round(os.getloadavg()[0], 2)}
         print(json.dumps(out) if args.json else
               f"{case}: median {row['median_ms']} ms, p99 {row['p99_ms']} ms, {row['overruns']} overruns "
-              f"of {row['steps']}, real-time factor {row['realtime_factor']}")
+              f"of {row['steps']}, real-time factor {row['realtime_factor']}", flush=True)
+    progress.finish()
 
 
 if __name__ == "__main__":

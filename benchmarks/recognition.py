@@ -32,7 +32,6 @@ import itertools
 import json
 import os
 import statistics
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from care_kb.cli.options import add_option, progress_from
 from care_kb.kb import KnowledgeBase
 from care_kb.symbolic.recognition import Hypothesis, Observation, Recognizer, optimal_plan
 from care_kb.symbolic.recognition_problems import kb_recognizer
@@ -150,17 +150,22 @@ def observed(plan: list[Observation], level: float, rng: np.random.Generator) ->
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="5 problems per domain instead of 20")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", action="store_true", help="one JSON object per line (the default too)")
+    add_option(parser, "--quick", "5 problems per domain instead of 20")
+    add_option(parser, "--seed", "of the problems, the hypotheses and the observations drawn", type=int,
+               default=0)
+    add_option(parser, "--json", "one per domain and level, one per domain's times (the output "
+               "without it too)")
+    add_option(parser, "--progress")
     args = parser.parse_args()
     count = 5 if args.quick else 20
-    for domain, detours in (("blocks", False), ("blocks", True), ("two_cups", False), ("two_cups", True)):
+    domains = (("blocks", False), ("blocks", True), ("two_cups", False), ("two_cups", True))
+    progress = progress_from(args)  # success: the true goal among the most probable at every level
+    progress.start("recognition", count * len(domains))
+    for domain, detours in domains:
         rng = np.random.default_rng([args.seed, len(domain), detours])
         rows: dict[float, list[tuple[bool, int, float]]] = {lv: [] for lv in LEVELS}
         cold, update = [], []
         name = domain + ("+detours" if detours else "")
-        print(f"recognition: {name}, {count} problems …", file=sys.stderr, flush=True)
         for case in cases(domain, count, rng):
             goal = case.recognizer.hypotheses[case.true].text
             plan = with_detours(case.recognizer.problem, case.plan, rng) if detours else case.plan
@@ -175,17 +180,19 @@ def main() -> None:
                 update.append((time.perf_counter() - started) * 1e3)
                 mass = next(g.probability for g in result.goals if g.goal == goal)
                 rows[level].append((goal in result.best, len(result.best), mass))
+            progress.advance(f"{name}: true goal {goal}", all(rows[lv][-1][0] for lv in LEVELS), name)
         for level, outcomes in rows.items():
-            print(json.dumps({
+            progress.echo(json.dumps({
                 "bench": "recognition", "case": f"{name}@{round(level * 100)}%", "problems": len(outcomes),
                 "accuracy": round(sum(o[0] for o in outcomes) / len(outcomes), 3),
                 "spread": round(statistics.mean(o[1] for o in outcomes), 2),
                 "true_mass": round(statistics.mean(o[2] for o in outcomes), 3),
                 "baseline": "uniform prior", "baseline_spread": 5, "baseline_true_mass": 0.2,
             }))
-        print(json.dumps({"bench": "recognition", "case": f"{name}:time", "cold_median_ms": round(
+        progress.echo(json.dumps({"bench": "recognition", "case": f"{name}:time", "cold_median_ms": round(
             statistics.median(cold), 2), "update_median_ms": round(statistics.median(update), 2),
             "updates": len(update), "loadavg": [round(x, 2) for x in os.getloadavg()]}))
+    progress.finish()
 
 
 if __name__ == "__main__":

@@ -19,13 +19,13 @@ import argparse
 import json
 import math
 import os
-import sys
 import time
 from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 
+from care_kb.cli.options import add_option, progress_from
 from care_kb.control.audit import INVARIANTS, MotionAudit, merge
 from care_kb.control.session import Session
 from care_kb.kb.loading import scene_names
@@ -86,10 +86,11 @@ def fuzz(scene: str, mode: str, steps: int, seed: int) -> dict[str, dict[str, An
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="6,000 steps instead of 100,000")
+    add_option(parser, "--quick", "6,000 steps instead of 100,000")
     parser.add_argument("--steps", type=int, default=None, help="total steps (default 100,000)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", action="store_true", help="JSON lines (the default output too)")
+    add_option(parser, "--seed", "session i's seed is N*1000 + i", type=int, default=0)
+    add_option(parser, "--json", "one per invariant, then the totals (the output without it too)")
+    add_option(parser, "--progress")
     args = parser.parse_args()
     total = args.steps if args.steps is not None else (6_000 if args.quick else 100_000)
     if total < 1:
@@ -98,12 +99,12 @@ def main() -> None:
     per_case = math.ceil(total / len(cases))
     started = time.perf_counter()
     summaries = []
-    for i, (scene, mode) in enumerate(cases):
-        summaries.append(fuzz(scene, mode, per_case, args.seed * 1000 + i))
-        done = time.perf_counter() - started
-        found = sum(x["violations"] for x in summaries[-1].values())
-        print(f"[{i + 1}/{len(cases)}] {scene} {mode}: {per_case} steps, {found} violations; "
-              f"about {done / (i + 1) * (len(cases) - i - 1):.0f} s to go", file=sys.stderr, flush=True)
+    with progress_from(args) as progress:  # a session without a violation counts as a success
+        progress.start("safety", len(cases))
+        for i, (scene, mode) in enumerate(cases):
+            summaries.append(fuzz(scene, mode, per_case, args.seed * 1000 + i))
+            found = sum(x["violations"] for x in summaries[-1].values())
+            progress.advance(f"{scene} {mode}: {per_case} steps, {found} violations", found == 0, mode)
     merged = merge(summaries)
     for name in INVARIANTS:
         row = merged[name]

@@ -28,6 +28,7 @@ import os
 import statistics
 from collections import defaultdict
 
+from care_kb.cli.options import add_option, progress_from
 from care_kb.control.run import run
 from care_kb.control.session import Session
 from care_kb.control.tasks import task
@@ -64,14 +65,19 @@ def measure(mode: str, seconds: float, seed: int, paced: bool = True) -> dict[st
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="a 15 s run instead of the whole task")
-    parser.add_argument("--json", action="store_true", help="one JSON object per line and case")
-    parser.add_argument("--seed", type=int, default=0)
+    add_option(parser, "--quick", "a 15 s run instead of the whole task")
+    add_option(parser, "--json", "one per case (else a Python dict per case)")
+    add_option(parser, "--seed", "of the session and the simulated person", type=int, default=0)
     parser.add_argument("--unpaced", action="store_true", help="as fast as possible, not at 100 Hz")
+    add_option(parser, "--progress")
     args = parser.parse_args()
     seconds = 15.0 if args.quick else 60.0
-    shared = measure("shared", seconds, args.seed, paced=not args.unpaced)
-    direct = measure("direct", seconds, args.seed, paced=not args.unpaced)["all"]
+    with progress_from(args) as progress:
+        progress.start("step", 2)
+        shared = measure("shared", seconds, args.seed, paced=not args.unpaced)
+        progress.advance(f"shared mode, {len(shared['all']['total'])} steps")
+        direct = measure("direct", seconds, args.seed, paced=not args.unpaced)["all"]
+        progress.advance(f"direct mode (the baseline), {len(direct['total'])} steps")
     base_median = statistics.median(direct["pipeline"])
     base_cpu = statistics.median(direct["pipeline_cpu"])
     load = [round(x, 2) for x in os.getloadavg()]
@@ -88,7 +94,7 @@ def main() -> None:
         row["baseline_cpu_median_ms"] = round(base_cpu, 4)
         row["paced_hz"] = None if args.unpaced else 100
         row["loadavg"] = load
-        print(json.dumps(row) if args.json else row)
+        print(json.dumps(row) if args.json else row, flush=True)
 
 
 if __name__ == "__main__":

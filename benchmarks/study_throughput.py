@@ -17,7 +17,9 @@ import os
 import time
 from dataclasses import replace
 
+from care_kb.cli.options import add_option
 from care_kb.evaluation.study import StudyConfig, run_study
+from care_kb.progress import Progress
 
 VOLATILE = ("wall_seconds", "cpu_seconds")
 
@@ -29,9 +31,11 @@ def same(a: list, b: list) -> bool:  # type: ignore[type-arg]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="2 trials per task and mode instead of 6")
-    parser.add_argument("--trials", type=int, default=None)
-    parser.add_argument("--json", action="store_true", help="one JSON object per line (the default too)")
+    add_option(parser, "--quick", "2 trials a cell instead of 6")
+    add_option(parser, "--trials", "task × mode (drawer, pick-place × shared, direct; default 6)",
+               type=int, default=None, metavar="N")
+    add_option(parser, "--json", "one per backend (the output without it too)")
+    add_option(parser, "--progress")
     args = parser.parse_args()
     trials = args.trials or (2 if args.quick else 6)
     base = StudyConfig(tasks=("drawer", "pick-place"), modes=("shared", "direct"), trials=trials, seed=0,
@@ -42,7 +46,8 @@ def main() -> None:
     baseline_rate = None
     for case, config in runs:
         started = time.perf_counter()
-        results = run_study(config)
+        with Progress(mode=args.progress, prefix=case) as progress:
+            results = run_study(config, progress=progress)
         wall = time.perf_counter() - started
         rate = len(results) / wall
         if baseline is None:

@@ -3,6 +3,7 @@ trials it lacks (the same results as an uninterrupted run), the report rebuilt f
 
 from __future__ import annotations
 
+import io
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -15,6 +16,7 @@ from care_kb.evaluation.journal import CONFIG_FILE, TRIALS_FILE, Journal, read
 from care_kb.evaluation.operator import load_operators
 from care_kb.evaluation.study import StudyConfig, quick_config, run_study
 from care_kb.evaluation.trial import TrialResult
+from care_kb.progress import Progress
 
 VOLATILE = ("wall_seconds", "cpu_seconds")
 """What differs between two runs of the same trial: the machine's time, not the trial."""
@@ -69,11 +71,13 @@ def test_a_resumed_study_runs_only_what_is_missing_and_gives_the_same_results(
     (tmp_path / TRIALS_FILE).write_text(lines[0] + "\n" + lines[2] + "\n" + lines[1][:40])
     journal = Journal.resume(tmp_path)
     assert len(journal.done) == 2
-    ran: list[TrialResult] = []
-    resumed = run_study(replace(journal.config, workers=1), progress=lambda r, i, n: ran.append(r),
-                        record=journal)
+    log = io.StringIO()
+    with Progress(log, mode="lines") as progress:
+        resumed = run_study(replace(journal.config, workers=1), progress=progress, record=journal)
     journal.close()
-    assert len(ran) == 2
+    lines_logged = log.getvalue().splitlines()
+    assert lines_logged[0].startswith("eval 2/4 |")  # the journalled two count as done …
+    assert lines_logged[-1].startswith("eval 4/4 | done in")  # … and two more ran
     assert [(r.operator, r.mode) for r in resumed] == [(r.operator, r.mode) for r in results]
     assert all(same(a, b) for a, b in zip(resumed, results, strict=True))
     assert len((tmp_path / TRIALS_FILE).read_text().splitlines()) == 4  # the cut line is gone
@@ -127,7 +131,10 @@ def test_eval_resume_on_the_command_line_finishes_the_study(uninterrupted: Study
     (tmp_path / TRIALS_FILE).write_text("\n".join(lines[:3]) + "\n")  # one trial missing
     assert main(["eval", "--resume", str(tmp_path), "--workers", "1", "--json"]) == 0
     captured = capsys.readouterr()
-    assert "3 of 4 trials journalled" in captured.err and captured.err.count("succeeded") == 1
+    assert "3 of 4 trials journalled" in captured.err
+    logged = captured.err.splitlines()[1:]  # not a terminal: plain lines, the first at once
+    assert logged[0].startswith("eval 3/4 |") and logged[-1].startswith("eval 4/4 | done in")
+    assert captured.err.count("last: ") == 1  # the one trial that ran
     document = json.loads((tmp_path / "results.json").read_text())
     assert sorted((t["operator"], t["mode"], t["success"]) for t in document["trials"]) == sorted(
         (r.operator, r.mode, r.success) for r in results)

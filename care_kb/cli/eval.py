@@ -13,9 +13,9 @@
 Every argument is checked before a trial runs. Each trial's result is journalled in
 ``DIR/trials.jsonl`` as it ends (``DIR/study.json`` holds the study's options;
 :mod:`care_kb.evaluation.journal`); report.md, the figures and results.json are written when
-the study is done. Progress goes to stderr, one line per trial with the running success count
-and the time to go; with ``--json`` the last line on stdout is the summary object. See
-docs/evaluation.md.
+the study is done. Progress goes to stderr (:mod:`care_kb.progress`: a bar with the time to go
+and the success so far per task and mode on a terminal, plain lines to a pipe or a file); with
+``--json`` the last line on stdout is the summary object. See docs/evaluation.md.
 """
 
 from __future__ import annotations
@@ -28,7 +28,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from care_kb.cli.common import add_json, print_json
+from care_kb.cli.common import print_json
+from care_kb.cli.options import add_option, progress_from
 from care_kb.errors import UserError
 
 
@@ -50,16 +51,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--modes", default=",".join(MODES), help="comma-separated: shared, direct (default both)"
     )
-    parser.add_argument(
-        "--trials", default=str(DEFAULT_TRIALS),
-        help=f"trials per task, mode and operator family; in the inference study per intention, noise "
-        f"level and family (default {DEFAULT_TRIALS})",
-    )
-    parser.add_argument(
-        "--seed",
-        default="0",
-        help="study seed: 0-99 development, >= 1000 held-out (default 0; docs/evaluation.md)",
-    )
+    add_option(parser, "--trials", "task × mode × operator family (× sweep point); in the "
+               "inference study intention × noise level × family", default=str(DEFAULT_TRIALS),
+               metavar="N")
+    add_option(parser, "--seed", "the study seed; trial i of each cell has seed N*1000 + i (0-99 "
+               "the development set, >= 1000 the held-out one: docs/evaluation.md)", default="0",
+               metavar="N")
     parser.add_argument(
         "--placements",
         default="standard",
@@ -71,15 +68,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="operator families, comma-separated: shipped names (careful, bci, tremor) or TOML files "
         "(default: careful)",
     )
-    parser.add_argument("--out", default="eval", metavar="DIR", help="report directory (default: eval/)")
-    parser.add_argument(
-        "--workers", default=None, help="worker processes (default: 2, or the cores there are)"
-    )
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help="a short study: 1 trial each, 45 s limit (2 short tasks unless named)",
-    )
+    add_option(parser, "--out", "report.md, the figures, results.json and the journal (default: "
+               "eval/)", default="eval", metavar="DIR")
+    add_option(parser, "--workers", "on Ray's local mode (--backend ray without --address) the CPUs "
+               "it starts with", default=None, metavar="N")
+    add_option(parser, "--quick", "1 trial each, 45 s limit (2 short tasks unless named)")
     parser.add_argument(
         "--backend", default="local",
         help="where trials run: local (worker processes, the default) or ray (Ray's local mode, "
@@ -94,9 +87,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--resume", metavar="DIR", default=None,
         help="go on with the study journalled in DIR (its study.json and trials.jsonl): only the "
         "trials missing there run; its options are the study's own (only --workers, --backend, "
-        "--address and --json apply)",
+        "--address, --json and --progress apply)",
     )
-    add_json(parser)
+    add_option(parser, "--json", "the study's summary, one object")
+    add_option(parser, "--progress")
     parser.set_defaults(func=cmd_eval)
 
 
@@ -178,16 +172,13 @@ def _resumed(args: argparse.Namespace) -> Any:
     given = [f"--{k}" for k, default in defaults.items() if getattr(args, k) != default]
     if given:
         raise UserError(f"--resume {args.resume}: the study's options come from its study.json; "
-                        f"drop {', '.join(given)} (only --workers, --backend, --address and --json apply)")
+                        f"drop {', '.join(given)} (only --workers, --backend, --address, --json and "
+                        "--progress apply)")
     journal = Journal.resume(Path(args.resume))
     workers = default_workers() if args.workers is None else _int(args.workers, "workers", 1, 64)
     backend, address = _backend(args)
     journal.config = replace(journal.config, workers=workers, backend=backend, address=address)
     return journal
-
-
-def _duration(seconds: float) -> str:
-    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -211,38 +202,16 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     if args.resume is None:
         journal = Journal.start(out, config)
-    resumed = len(journal.done)
-    succeeded = sum(r.success for r in journal.done.values())
     started = time.perf_counter()
-
-    def progress(result: Any, done: int, total: int) -> None:
-        nonlocal succeeded
-        succeeded += result.success
-        verdict = f"success {result.seconds:.1f} s" if result.success else f"failed ({result.seconds:.0f} s)"
-        ran = done - resumed
-        eta = (time.perf_counter() - started) / ran * (total - done)
-        print(
-            f"[{done}/{total}] {result.operator} {result.task} {result.mode} #{result.index} "
-            f"seed {result.seed} "
-            f"({result.variant}): {verdict}, wall {result.wall_seconds:.1f} s; "
-            f"{succeeded}/{done} succeeded, about {_duration(eta)} to go",
-            file=sys.stderr,
-            flush=True,
-        )
-
-    if resumed:
-        print(f"resuming {out}: {resumed} of {len(trial_specs(config))} trials journalled", file=sys.stderr)
-    try:
-        results = run_study(config, progress=progress, record=journal)
-    finally:
-        journal.close()
-    extra_started = time.perf_counter()
-
-    def extra_progress(line: str, done: int, total: int) -> None:
-        eta = (time.perf_counter() - extra_started) / done * (total - done)
-        print(f"[{done}/{total}] {line}; about {_duration(eta)} to go", file=sys.stderr, flush=True)
-
-    extras = run_extras(config, extra_progress)
+    if journal.done:
+        print(f"resuming {out}: {len(journal.done)} of {len(trial_specs(config))} trials journalled",
+              file=sys.stderr)
+    with progress_from(args) as progress:
+        try:
+            results = run_study(config, progress=progress, record=journal)
+        finally:
+            journal.close()
+        extras = run_extras(config, progress)
     if config.sweep:
         from care_kb.evaluation.sweep import report_section
 

@@ -67,6 +67,7 @@ from care_kb.devices.scripted import OperatorParams, ScriptedOperator
 from care_kb.errors import UserError
 from care_kb.kb import KnowledgeBase
 from care_kb.kb.holding import put_in_hand
+from care_kb.progress import Progress
 
 from .backends import run_local, run_ray
 from .closest_rule import SeededTieBreak
@@ -83,7 +84,7 @@ from .inference_intentions import (
     UNAMBIGUOUS,
     Intention,
 )
-from .study import ExtraProgress, ExtraResult, StudyConfig
+from .study import ExtraResult, StudyConfig
 
 __all__ = ["AMBIGUOUS", "INTENTIONS", "NOISE_LEVELS", "UNAMBIGUOUS", "run", "specs"]
 
@@ -251,19 +252,25 @@ def _safely(spec: InferenceSpec) -> InferenceTrial | tuple[InferenceSpec, str]:
         return spec, traceback.format_exc()
 
 
-def run_trials(config: StudyConfig, progress: ExtraProgress | None = None) -> list[InferenceTrial]:
+def run_trials(config: StudyConfig, progress: Progress | None = None) -> list[InferenceTrial]:
+    """Every trial of the study; ``progress`` counts as a success a trial whose posterior
+    settled on the intended action, per noise level."""
     todo = specs(config)
     order = {s.key: i for i, s in enumerate(todo)}
     results: list[InferenceTrial] = []
     errors: list[str] = []
     outs: list[InferenceTrial | tuple[InferenceSpec, str]] = []
+    if progress is not None:
+        progress.start("inference", len(todo))
 
     def collect(out: InferenceTrial | tuple[InferenceSpec, str]) -> None:
         outs.append(out)
         if progress is not None and isinstance(out, InferenceTrial):
-            named = "named it" if out.posterior_settling is not None else "did not settle"
-            progress(f"inference {out.operator} {out.scene} / {out.intention} noise {out.noise:.2f} "
-                     f"#{out.index}: posterior {out.posterior_accuracy:.0%} ({named})", len(outs), len(todo))
+            named = out.posterior_settling is not None
+            progress.advance(f"{out.operator} {out.scene} / {out.intention} noise {out.noise:.2f} "
+                             f"#{out.index}: posterior {out.posterior_accuracy:.0%} "
+                             f"({'named it' if named else 'did not settle'})",
+                             named, f"noise {out.noise:.2f}")
 
     if config.backend == "ray":
         run_ray(todo, _safely, collect, key=lambda s: s.key, lost=lambda s, why: (s, why),
@@ -387,7 +394,7 @@ def markdown(rows: Sequence[dict[str, Any]], by_intention: Sequence[dict[str, An
     return "\n".join(lines) + "\n"
 
 
-def run(config: StudyConfig, progress: ExtraProgress | None = None) -> ExtraResult:
+def run(config: StudyConfig, progress: Progress | None = None) -> ExtraResult:
     """The study's entry point for ``care-kb eval --tasks inference`` (``study.EXTRA_STUDIES``)."""
     wall = time.perf_counter()
     trials = run_trials(config, progress)

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 from care_kb.errors import UserError
+from care_kb.progress import Progress
 
 from .backends import run_local, run_ray
 from .operator import OperatorModel, default_operator
@@ -174,9 +175,6 @@ class TrialError(RuntimeError):
     """A trial raised: a bug, not a failed task (failed tasks are results)."""
 
 
-Progress = Callable[[TrialResult, int, int], None]
-
-
 class Record(Protocol):
     """Where each finished trial goes the moment it ends (:class:`~care_kb.evaluation.journal.Journal`)."""
 
@@ -186,17 +184,48 @@ class Record(Protocol):
     def done(self) -> dict[TrialKey, TrialResult]: ...
 
 
+def expected_cost(spec: TrialSpec) -> float:
+    """A trial's expected wall time, in relative units: to start the longest first and to
+    weigh the progress's time to go."""
+    return EXPECTED_WALL.get(spec.task, 1.0) * spec.time_limit
+
+
+def _cell(config: StudyConfig, r: TrialResult) -> str:
+    """The group a trial's success counts in, in the progress: its task and mode (and family)."""
+    return f"{r.operator} {r.task} {r.mode}" if len(config.operators) > 1 else f"{r.task} {r.mode}"
+
+
+def _progress_label(r: TrialResult) -> str:
+    verdict = f"success {r.seconds:.1f} s" if r.success else f"failed ({r.seconds:.0f} s)"
+    return (f"{r.operator} {r.task} {r.mode} #{r.index} seed {r.seed} ({r.variant}): {verdict}, "
+            f"wall {r.wall_seconds:.1f} s")
+
+
+def _start_progress(progress: Progress, config: StudyConfig, specs: Sequence[TrialSpec],
+                    done: Sequence[TrialResult]) -> None:
+    cost = {s.key: expected_cost(s) for s in specs}
+    groups: dict[str, tuple[int, int]] = {}
+    for r in done:
+        wins, n = groups.get(_cell(config, r), (0, 0))
+        groups[_cell(config, r)] = (wins + r.success, n + 1)
+    progress.start("eval", len(specs), done=len(done), succeeded=sum(r.success for r in done),
+                   work=sum(cost.values()), done_work=sum(cost[r.key] for r in done), groups=groups)
+
+
 def run_study(config: StudyConfig, progress: Progress | None = None,
               record: Record | None = None) -> list[TrialResult]:
     """Run every simulated trial of ``config``; results in (task, mode, index) order. With a
     ``record`` (a study's journal), each result goes into it as it ends, and the trials it
-    already holds are not run again (``--resume``)."""
+    already holds are not run again (``--resume``); ``progress`` is told of each as it ends."""
     specs = trial_specs(config)
     order = {spec.key: i for i, spec in enumerate(specs)}
     todo = [s for s in specs if record is None or record.pending(s.key)]
-    queue = sorted(todo, key=lambda s: -EXPECTED_WALL.get(s.task, 1.0) * s.time_limit)
+    queue = sorted(todo, key=lambda s: -expected_cost(s))
     results: list[TrialResult] = [] if record is None else [r for k, r in record.done.items() if k in order]
     errors: list[str] = []
+    if progress is not None and specs:
+        _start_progress(progress, config, specs, results)
+    cost = {s.key: expected_cost(s) for s in specs}
 
     def collect(out: TrialResult | tuple[TrialSpec, str]) -> None:
         if isinstance(out, TrialResult):
@@ -204,7 +233,7 @@ def run_study(config: StudyConfig, progress: Progress | None = None,
             if record is not None:
                 record.append(out)
             if progress is not None:
-                progress(out, len(results), len(specs))
+                progress.advance(_progress_label(out), out.success, _cell(config, out), cost[out.key])
         else:
             spec, tb = out
             errors.append(f"{spec.task} {spec.mode} trial {spec.index} (seed {spec.seed}):\n{tb}")
@@ -241,12 +270,8 @@ class ExtraResult:
     figures: dict[str, Callable[[Any], None]] = field(default_factory=dict)
 
 
-ExtraProgress = Callable[[str, int, int], None]
-"""``(line, done, total)`` after each of a study's trials: what it was, how many of how many."""
-
-
 class ExtraStudy(Protocol):
-    def __call__(self, config: StudyConfig, progress: ExtraProgress | None = None) -> ExtraResult: ...
+    def __call__(self, config: StudyConfig, progress: Progress | None = None) -> ExtraResult: ...
 
 
 def extra_runner(name: str) -> ExtraStudy:
@@ -263,5 +288,5 @@ def extra_runner(name: str) -> ExtraStudy:
     return runner
 
 
-def run_extras(config: StudyConfig, progress: ExtraProgress | None = None) -> list[ExtraResult]:
+def run_extras(config: StudyConfig, progress: Progress | None = None) -> list[ExtraResult]:
     return [extra_runner(name)(config, progress) for name in config.extra_studies]

@@ -2,11 +2,11 @@
 
 * ``report.md`` — thesis Table 1 with both modes side by side (success and completion time
   per task), every metric's spread, success per placement condition, and the figures;
-* ``times.png`` — box plots of completion times per task and mode (thesis Fig. 34: median
-  line, interquartile box, whiskers, outliers as crosses);
+* ``times.png`` — box plots of completion times per task and mode (thesis Fig. 34), a panel
+  per operator family on one time scale, each trial a point where a box has few;
 * ``paths_<task>.png`` — for one trial per task and mode (the first that succeeded, else the
-  first), the executed hand path (green) and the operator's commands along it (red arrows:
-  where each would take the hand as given), thesis Figs. 35–38;
+  first), the executed hand path and the operator's commands along it, thesis Figs. 35–38
+  (both built in :mod:`.figures`);
 * ``results.json`` — the study's configuration, the summary rows and every trial (its
   placement, seed, metrics, sub-goals, what the judge saw; the plotted trials' paths).
 
@@ -24,35 +24,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from .figures import TASK_TITLES, paths_figure, plotted_trial, times_figure
 from .metrics import ALL_TRIALS, LABELS, METRICS, SUCCESS_ONLY
 from .protocol import seed_set
 from .study import ExtraResult, StudyConfig
-from .trial import TrialResult, path_arrays
+from .trial import TrialResult
 
 THESIS_SHARED_SECONDS = {"pour": 51.5, "drawer": 26.5, "wipe": 86.6}
 """Thesis Table 1: average execution times (s) of people with shared autonomy (5.4)."""
-TASK_TITLES = {
-    "pour": "Pouring",
-    "wipe": "Wiping",
-    "drawer": "Drawer opening",
-    "pick-place": "Pick and place",
-}
-COMMAND_ARROW_SECONDS = 0.5
-"""A command arrow shows where the command would take the hand in this long, as given."""
-MODE_COLOURS = {"shared": "#4c72b0", "direct": "#dd8452"}
-
-
 def _atomic_write(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
-def _save(fig: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    fig.savefig(tmp, format="png")
     os.replace(tmp, path)
 
 
@@ -69,12 +51,6 @@ def _row(summary: Sequence[dict[str, Any]], task: str, mode: str,
 def operator_names(results: Sequence[TrialResult]) -> list[str]:
     """The operator families of ``results``, in the order they first appear."""
     return list(dict.fromkeys(r.operator for r in results))
-
-
-def plotted_trial(results: Sequence[TrialResult], task: str, mode: str) -> TrialResult | None:
-    """The trial whose paths are drawn: the first successful one, else the first."""
-    group = [r for r in results if r.task == task and r.mode == mode]
-    return next((r for r in group if r.success), group[0] if group else None)
 
 
 # ------------------------------------------------------------------------- markdown
@@ -227,6 +203,13 @@ def markdown(
     tasks = [t for t in config.simulated_tasks if any(r["task"] == t for r in summary)]
     summary = [r for r in summary if r["task"] in tasks]  # other studies' rows: their own section
     names = [op.name for op in config.operators]
+    if not results:  # only studies of another kind (--tasks inference): no empty Table 1
+        head = [f"# The {' and '.join(e.name for e in extras) or 'empty'} study", "",
+                f"Study seed {config.seed} (**seed set: {seed_set(config.seed)}**; docs/evaluation.md), "
+                f"operator famil{'y' if len(names) == 1 else 'ies'} {', '.join(names)}, {config.trials} "
+                f"trial(s) per cell; wall time {wall_seconds:.0f} s on {config.workers} worker(s)"
+                + (" (quick study)." if config.quick else "."), ""]
+        return "\n".join(head + _extras_and_operators(config, extras))
     parts = [
         "# Shared autonomy against direct control: a simulated-operator study",
         "",
@@ -307,9 +290,16 @@ def markdown(
     if figures:
         parts += ["## Figures", ""]
         if len(names) > 1:
-            parts += [f"Of the first operator family, {names[0]}.", ""]
+            parts += [f"Completion times: a panel per operator family, one time scale; paths: "
+                      f"the first family, {names[0]}.", ""]
         for name in figures:
             parts += [f"![{name}]({name})", ""]
+    return "\n".join(parts + _extras_and_operators(config, extras))
+
+
+def _extras_and_operators(config: StudyConfig, extras: Sequence[ExtraResult]) -> list[str]:
+    """The other studies' sections, then the operator families' parameters."""
+    parts: list[str] = []
     for extra in extras:
         if extra.markdown:
             parts += [extra.markdown.rstrip(), ""]
@@ -319,97 +309,7 @@ def markdown(
         parts += [f"{op.name} ({op.source}); ranges drawn per trial from the trial seed: "
                   + (", ".join(f"{k} {lo:g}–{hi:g}" for k, (lo, hi) in model["ranges"].items()) or "none"),
                   "", "```", json.dumps(model["params"], indent=1), "```", ""]
-    return "\n".join(parts)
-
-
-# -------------------------------------------------------------------------- figures
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def times_figure(
-    results: Sequence[TrialResult], tasks: Sequence[str], modes: Sequence[str], path: Path
-) -> None:
-    """Thesis Fig. 34: completion times per task, the modes side by side."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(1.8 + 1.6 * len(tasks) * len(modes) / 2, 4.0), dpi=110)
-    width = 0.8 / max(1, len(modes))
-    for j, mode in enumerate(modes):
-        data = [[r.seconds for r in results if r.task == t and r.mode == mode and r.success] for t in tasks]
-        positions = [i + (j - (len(modes) - 1) / 2) * width for i in range(len(tasks))]
-        kept = [(p, d) for p, d in zip(positions, data, strict=True) if d]
-        if not kept:
-            continue
-        box = ax.boxplot(
-            [d for _, d in kept],
-            positions=[p for p, _ in kept],
-            widths=width * 0.8,
-            patch_artist=True,
-            sym="r+",
-            medianprops={"color": "red"},
-        )
-        for patch in box["boxes"]:
-            patch.set_facecolor(MODE_COLOURS.get(mode, "#999999"))
-            patch.set_alpha(0.6)
-        ax.plot([], [], "s", color=MODE_COLOURS.get(mode, "#999999"), label=mode)
-    ax.set_xticks(range(len(tasks)))
-    ax.set_xticklabels([TASK_TITLES.get(t, t) for t in tasks])
-    ax.set_ylabel("completion time (simulated s)")
-    ax.set_title("Completion times of successful trials")
-    ax.legend(loc="upper left")
-    ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    _save(fig, path)
-    plt.close(fig)
-
-
-def paths_figure(results: Sequence[TrialResult], task: str, modes: Sequence[str], path: Path) -> bool:
-    """Thesis Figs. 35–38: the executed hand path (green) and the commands along it (red),
-    one trial per mode."""
-    chosen = [(mode, plotted_trial(results, task, mode)) for mode in modes]
-    chosen = [(m, r) for m, r in chosen if r is not None and r.path]
-    if not chosen:
-        return False
-    plt = _pyplot()
-    fig = plt.figure(figsize=(5.2 * len(chosen), 4.8), dpi=110)
-    for k, (mode, trial) in enumerate(chosen, start=1):
-        assert trial is not None
-        ax = fig.add_subplot(1, len(chosen), k, projection="3d")
-        executed, command = path_arrays(trial)
-        ax.plot(executed[:, 0], executed[:, 1], executed[:, 2], color="green", lw=1.6, label="executed")
-        step = max(1, len(executed) // 60)
-        p, u = executed[::step], command[::step] * COMMAND_ARROW_SECONDS
-        moving = np.linalg.norm(u, axis=1) > 1e-4
-        ax.quiver(p[moving, 0], p[moving, 1], p[moving, 2], u[moving, 0], u[moving, 1], u[moving, 2],
-                  color="red", lw=0.8, arrow_length_ratio=0.25,
-                  label=f"command (× {COMMAND_ARROW_SECONDS:g} s)")
-        for name, pose in trial.placement.get("poses", {}).items():
-            ax.scatter([pose[0]], [pose[1]], [pose[2]], color="black", marker="^", s=18)
-            ax.text(pose[0], pose[1], pose[2], f" {name}", fontsize=7)
-        verdict = "success" if trial.success else "failed"
-        ax.set_title(
-            f"{TASK_TITLES.get(task, task)}, {mode} — seed {trial.seed}, {trial.variant}, "
-            f"{verdict} ({trial.seconds:.0f} s)",
-            fontsize=8,
-        )
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.set_zlabel("z (m)")
-        all_pts = np.vstack([executed, executed + command * COMMAND_ARROW_SECONDS])
-        centre, span = all_pts.mean(axis=0), float(np.ptp(all_pts, axis=0).max()) / 2 + 0.02
-        ax.set_xlim(centre[0] - span, centre[0] + span)
-        ax.set_ylim(centre[1] - span, centre[1] + span)
-        ax.set_zlim(centre[2] - span, centre[2] + span)
-        ax.legend(loc="upper left", fontsize=7)
-    fig.tight_layout()
-    _save(fig, path)
-    plt.close(fig)
-    return True
+    return parts
 
 
 # --------------------------------------------------------------------------- writing
@@ -448,9 +348,9 @@ def write_report(
     written: list[Path] = []
     figures: list[str] = []
     tasks = [t for t in config.simulated_tasks if any(r.task == t for r in results)]
-    drawn = [r for r in results if r.operator == config.operator.name] or list(results)  # figures: family 1
+    drawn = [r for r in results if r.operator == config.operator.name] or list(results)  # paths: family 1
     if results:
-        times_figure(drawn, tasks, config.modes, out / "times.png")
+        times_figure(results, tasks, config.modes, out / "times.png")
         figures.append("times.png")
         for task in tasks:
             name = f"paths_{task}.png"

@@ -186,6 +186,7 @@ class Progress:
 
 def _width(stream: IO[str]) -> int:
     try:
-        return os.get_terminal_size(stream.fileno()).columns
+        columns = os.get_terminal_size(stream.fileno()).columns
     except (OSError, ValueError, AttributeError):
-        return 80
+        columns = 0
+    return columns or 80  # a terminal that does not know its size (a fresh pty) says 0

@@ -65,7 +65,9 @@ def test_care_kb_eval_tasks_inference(tmp_path: Path, monkeypatch: pytest.Monkey
     rows = [r for r in summary["summary"] if r["task"] == "inference"]
     assert [(r["scene"], r["noise"]) for r in rows] == [("sponge_table", 0.25)]
     assert 0.0 <= rows[0]["posterior_accuracy"] <= 1.0 and rows[0]["closest_accuracy"] == 1.0
-    assert "Inference accuracy" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "Inference accuracy" in report
+    assert "Table 1" not in report and "seed set: development" in report  # no empty table of trials
     data = json.loads((out / "results.json").read_text())
     assert data["extras"]["inference"]["trials"][0]["intention"] == "place sponge"
 

@@ -271,6 +271,9 @@ def run_trials(config: StudyConfig, progress: Progress | None = None) -> list[In
                              f"#{out.index}: posterior {out.posterior_accuracy:.0%} "
                              f"({'named it' if named else 'did not settle'})",
                              named, f"noise {out.noise:.2f}")
+        elif progress is not None and isinstance(out, tuple):  # raised: counted, reported with the study
+            spec = out[0]
+            progress.advance(f"{spec.scene} / {spec.intention} #{spec.index}: raised")
 
     if config.backend == "ray":
         run_ray(todo, _safely, collect, key=lambda s: s.key, lost=lambda s, why: (s, why),

@@ -201,14 +201,13 @@ def _progress_label(r: TrialResult) -> str:
             f"wall {r.wall_seconds:.1f} s")
 
 
-def _start_progress(progress: Progress, config: StudyConfig, specs: Sequence[TrialSpec],
+def _start_progress(progress: Progress, config: StudyConfig, cost: dict[TrialKey, float],
                     done: Sequence[TrialResult]) -> None:
-    cost = {s.key: expected_cost(s) for s in specs}
     groups: dict[str, tuple[int, int]] = {}
     for r in done:
         wins, n = groups.get(_cell(config, r), (0, 0))
         groups[_cell(config, r)] = (wins + r.success, n + 1)
-    progress.start("eval", len(specs), done=len(done), succeeded=sum(r.success for r in done),
+    progress.start("eval", len(cost), done=len(done), succeeded=sum(r.success for r in done),
                    work=sum(cost.values()), done_work=sum(cost[r.key] for r in done), groups=groups)
 
 
@@ -223,9 +222,9 @@ def run_study(config: StudyConfig, progress: Progress | None = None,
     queue = sorted(todo, key=lambda s: -expected_cost(s))
     results: list[TrialResult] = [] if record is None else [r for k, r in record.done.items() if k in order]
     errors: list[str] = []
-    if progress is not None and specs:
-        _start_progress(progress, config, specs, results)
     cost = {s.key: expected_cost(s) for s in specs}
+    if progress is not None and specs:
+        _start_progress(progress, config, cost, results)
 
     def collect(out: TrialResult | tuple[TrialSpec, str]) -> None:
         if isinstance(out, TrialResult):
@@ -237,6 +236,9 @@ def run_study(config: StudyConfig, progress: Progress | None = None,
         else:
             spec, tb = out
             errors.append(f"{spec.task} {spec.mode} trial {spec.index} (seed {spec.seed}):\n{tb}")
+            if progress is not None:  # counted, so that the count and the time to go stay true
+                progress.advance(f"{spec.task} {spec.mode} #{spec.index} seed {spec.seed}: raised",
+                                 work=cost[spec.key])
 
     workers = max(1, min(config.workers, len(queue)))
     if queue and config.backend == "ray":

@@ -67,6 +67,9 @@ class Progress:
         self.clock = clock
         self.prefix = prefix
         self.what, self.total, self.done = "", 0, 0
+        self.succeeded = self.judged = 0
+        self.work = self.work_done = self.work_before = 0.0
+        self.started = self._shown = 0.0
         self.groups: dict[str, list[int]] = {}
         self.last = ""
         self._active = self._ended = False

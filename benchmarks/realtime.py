@@ -66,13 +66,13 @@ def main() -> None:
     seconds = 5.0 if args.quick else 20.0
     cases = [("paced_100hz", 100.0, False), ("paced_250hz", 250.0, False), ("paced_500hz", 500.0, False),
              ("paced_100hz_view", 100.0, True)]
-    progress = progress_from(args)  # success: the simulated person's pour succeeded
+    progress = progress_from(args)  # no success rate: a case runs 5 or 20 s of a ~27 s pour
     progress.start("realtime", 1 + len(cases))
     baseline = measure(100.0, seconds, paced=False)
-    progress.advance("unpaced_100hz (the baseline)", bool(baseline["success"]))
+    progress.advance("unpaced_100hz (the baseline)")
     for case, rate, view in cases:
         row = measure(rate, seconds, paced=True, view=view)
-        progress.advance(f"{case}: real-time factor {row['realtime_factor']}", bool(row["success"]))
+        progress.advance(f"{case}: real-time factor {row['realtime_factor']}")
         out = {"bench": "realtime", "case": case, "rate_hz": rate, "seconds": seconds, **row,
                "baseline": "unpaced_100hz", "baseline_median_ms": baseline["median_ms"],
                "baseline_realtime_factor": baseline["realtime_factor"],

@@ -136,6 +136,7 @@ class MotionControl:
         self._contacts = Contacts({}, {})
         self._touch_started: dict[str, tuple[Array, float]] = {}
         self._graspable = frozenset(n for n in sim.objects if kb.is_a(n, CARE.Graspable))
+        self._movable = frozenset(n for n, o in sim.scene.objects.items() if o.dynamic)
         self._segment: _Segment | None = None
         self._fk_memo: tuple[Array, Array] | None = None
 
@@ -294,7 +295,8 @@ class MotionControl:
             self.sim.set_joint_targets(step.q)
             contacts = self._contacts_now(step, ee_new, dt)
         self._contacts = contacts
-        for name in contacts.touched:  # where each touched object was when the touch began
+        for name in [*contacts.touched, *(n for n in contacts.pressed if n in self._movable)]:
+            # where each touched (or pressed, movable) object was when the touch began
             start = self._touch_started.get(name)
             self._touch_started[name] = (start[0] if start else self.sim.object_pose(name), self.t)
         self._touch_started = {n: v for n, v in self._touch_started.items()
@@ -387,13 +389,22 @@ class MotionControl:
             toward = float(heading @ (now[:3, 3] - hand)) > 0.0
             if depth <= before.touched.get(name, 0.0) and not toward:
                 continue  # not pushing on (backing off, or at rest while it leans on the hand)
-            began = self._touch_started.get(name)
-            start = began[0] if began is not None else None
-            if contacts.touched[name] > PRESS_LIMIT or (start is not None and (
-                    float(np.linalg.norm(now[:3, 3] - start[:3, 3])) > PUSH_LIMIT
-                    or rotation_angle(now, start) > PUSH_TILT)):
+            if depth > PRESS_LIMIT or self._pushed(name):
                 pressed.append(name)
+        for name, depth in contacts.pressed.items():  # an arm link on a movable object
+            if name in self._movable and depth >= before.pressed.get(name, 0.0) and self._pushed(name):
+                pressed.append(name)  # not backing off, and it has moved or tipped since the touch
         return sorted(set(pressed))
+
+    def _pushed(self, name: str) -> bool:
+        """Whether ``name`` has moved :data:`PUSH_LIMIT` or tipped :data:`PUSH_TILT` since the
+        arm began to touch it."""
+        began = self._touch_started.get(name)
+        if began is None:
+            return False
+        now, start = self.sim.object_pose(name), began[0]
+        return (float(np.linalg.norm(now[:3, 3] - start[:3, 3])) > PUSH_LIMIT
+                or rotation_angle(now, start) > PUSH_TILT)
 
     def _may_touch(self) -> list[str]:
         """What the hand is meant to touch now: the held object and the active activity's

@@ -271,7 +271,7 @@ class Controller(MotionControl):
                 if action is not None:
                     apply_effects(kb, action, skip_observed=True)
                 update.write(kb)
-            return job, action is not None or update.facts, update
+            return job, action is not None or update.shapes, update
         return prepare
 
     def flush(self, events: list[dict[str, Any]] | None = None) -> None:

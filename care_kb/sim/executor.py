@@ -32,8 +32,9 @@ from types import TracebackType
 import numpy as np
 import numpy.typing as npt
 
+from care_kb.errors import ValidationError
 from care_kb.geometry import rotation_angle
-from care_kb.kb import KnowledgeBase
+from care_kb.kb import KnowledgeBase, observed
 from care_kb.kb.events import Triple
 from care_kb.robot.kinematics import finger_positions
 from care_kb.robot.model import RobotModel
@@ -321,8 +322,8 @@ class Executor:
     def read_back(self, kb: KnowledgeBase | None = None) -> list[str]:
         """Write the objects that moved (> 1e-6 m or rad), and the facts the world shows
         (:func:`~care_kb.sim.world_facts.observed_changes`: what stands on what, what lies
-        tipped over, volumes, fills and spills), into the KB as one transaction — validated
-        when facts changed; the names of the objects whose pose was written."""
+        tipped over, volumes, fills and spills), into the KB as one transaction — checked as
+        :meth:`WorldUpdate.write` says; the names of the objects whose pose was written."""
         kb = self.kb if kb is None else kb
         update = self.observe(kb)
         if update:
@@ -377,21 +378,38 @@ class WorldUpdate:
 
     @property
     def facts(self) -> bool:
-        """Whether facts change (then the transaction is validated; poses alone are not)."""
+        """Whether facts change (volumes among them)."""
         return bool(self.add or self.remove)
+
+    @property
+    def shapes(self) -> bool:
+        """Whether the transaction needs the SHACL shapes: facts other than new volumes change.
+        Poses and volumes alone are the read-back's own numbers, checked in Python
+        (:mod:`care_kb.kb.observed`: ~0.1 ms, not pyshacl's 9–30 ms beside the loop)."""
+        return self.facts and not observed.numbers_only(self.add, self.remove)
 
     def __bool__(self) -> bool:
         return bool(self.poses) or self.facts
 
     def write(self, kb: KnowledgeBase) -> None:
-        """Into ``kb`` as one transaction (joining one already open)."""
-        with kb.transaction(validate=self.facts) as graph:
+        """Into ``kb`` as one transaction (joining one already open), validated by the shapes
+        when :attr:`shapes`, else by :mod:`care_kb.kb.observed`; a violation (a
+        :class:`~care_kb.errors.ValidationError`) changes nothing."""
+        problems = observed.pose_problems(self.poses)
+        if problems:
+            raise ValidationError("the read-back's poses violate the shapes; nothing was changed:", problems)
+        with kb.transaction(validate=self.shapes) as graph:
             if self.poses:
                 kb.set_poses(self.poses)
             for t in self.remove:
                 graph.remove(t)
             for t in self.add:
                 graph.add(t)
+            if self.facts and not self.shapes:
+                problems = observed.volume_problems(graph, (s for s, _, _ in self.add))
+                if problems:  # raised inside the transaction: rolled back
+                    raise ValidationError("the read-back's volumes violate the shapes; nothing was changed:",
+                                          problems)
 
 
 def _axis_aligned(inertial: Array) -> bool:

@@ -137,3 +137,38 @@ def test_a_put_down_at_the_edge_of_reach_is_shifted_inward_and_a_reachable_one_i
     inside = 0.5 * (ring.inner + ring.outer)
     r, bearing = _polar(_put_down(inside))
     assert (r, bearing) == pytest.approx((inside, BEARING), abs=1e-9)
+
+
+# ------------------------------------------------------------ searched before the loop
+def test_the_rings_are_searched_at_start_up_and_not_on_the_put_downs_steps(monkeypatch):
+    """The search (~24 ms of IK a ring) would stall the put-down's first control step."""
+    from care_kb import Session
+    from care_kb.activity import spot_reach
+
+    searched: list[str] = []
+    real = spot_reach.search_ring
+
+    def counted(frames, base, z, heading, reachable):
+        searched.append(f"z={z} pour={frames.pour is not None}")
+        return real(frames, base, z, heading, reachable)
+
+    monkeypatch.setattr(spot_reach, "_RINGS", {})
+    monkeypatch.setattr(spot_reach, "search_ring", counted)
+    with Session.from_scene("pouring", mode="shared"):
+        # the bottle and the bowl, each on the desk (0.72 m): the bowl's asks for the pour
+        assert sorted(searched) == ["z=0.72 pour=False", "z=0.72 pour=True"]
+    with Session.from_scene("pouring", mode="direct"):
+        pass  # direct mode runs no activity: nothing to prepare
+    assert len(searched) == 2
+
+    kb = pouring_kb()
+    r = 0.9
+    spot = [r * math.cos(BEARING), r * math.sin(BEARING), 0.79]
+    view = holding(kb, "bottle", make_pose(rot_z(BEARING), spot), SIDE_GRASP)
+    runner, _ = runner_for(kb, "place", ("bottle", "desk", "robot_arm"), view)
+    searched.clear()
+    spot_reach._RINGS.clear()
+    runner.prepare()
+    assert searched == ["z=0.72 pour=False"]
+    results = drive(runner, view, along([0, 0, -1], 0.002), 40)
+    assert results[-1].done and searched == ["z=0.72 pour=False"]  # every step found it ready

@@ -139,6 +139,15 @@ class ActivityRunner:
         self._changed_at = -float("inf")
         self._direction = 0  # +1: the last change entered a later phase, −1: fell back
 
+    def prepare(self) -> None:
+        """Run the preparers of this activity's constraint functions (the registry's): what
+        they would compute on their first step, paid now — before the control loop starts."""
+        for phase in self._phases:
+            for bc in phase:
+                preparer = self.registry.preparer(bc.constraint.type, bc.constraint.function)
+                if preparer is not None:
+                    preparer(self.context, bc.args)
+
     # ------------------------------------------------------------------- queries
     @property
     def phase_count(self) -> int:

@@ -9,6 +9,10 @@ Three kinds, as thesis 4.3 describes them:
 
 ``context`` gives the functions the world (object poses, robot frames); ``args`` are the
 constraint's references resolved against the objects bound to the action's parameters.
+
+A function may also register a **preparer**, ``p(context, args) -> None``, that pays before
+the control loop starts for what the function would otherwise compute on its first step (a
+put-down's reachable-spot ring: 24 ms of IK; :meth:`ActivityRunner.prepare`).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ class ConstraintRegistry:
     """Name → function, per constraint kind. Adding a class that reuses names needs no Python."""
 
     functions: dict[tuple[ConstraintType, str], Callable[..., Any]] = field(default_factory=dict)
+    preparers: dict[tuple[ConstraintType, str], Callable[..., None]] = field(default_factory=dict)
 
     def register(self, kind: ConstraintType, name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
         def decorate(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -44,6 +49,19 @@ class ConstraintRegistry:
 
     def end_effector(self, name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
         return self.register(ConstraintType.END_EFFECTOR, name)
+
+    def prepares(self, kind: ConstraintType, name: str
+                 ) -> Callable[[Callable[..., None]], Callable[..., None]]:
+        """Register the preparer of the ``kind`` function ``name`` (see the module docstring)."""
+        def decorate(fn: Callable[..., None]) -> Callable[..., None]:
+            if self.preparers.setdefault((kind, name), fn) is not fn:
+                raise ValueError(f"{kind.value} function {name!r} has two preparers")
+            return fn
+
+        return decorate
+
+    def preparer(self, kind: ConstraintType, name: str) -> Callable[..., None] | None:
+        return self.preparers.get((kind, name))
 
     def get(self, kind: ConstraintType, name: str) -> Callable[..., Any]:
         try:

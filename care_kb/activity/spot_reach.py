@@ -18,7 +18,10 @@ its ±170°). So whether a spot is preferred depends on ``r`` alone (and, for an
 object, on its heading relative to its bearing, in :data:`HEADING_BUCKET` buckets): the
 preferred spots are a ring ``inner ≤ r ≤ outer``. It is found once per (arm base, class,
 height, heading bucket) and process (:func:`ring_for`): a scan every :data:`SCAN_STEP` m over
-``[SCAN_MIN, SCAN_MAX]``, then bisection at both ends of the longest reachable run. The IK is
+``[SCAN_MIN, SCAN_MAX]``, then bisection at both ends of the longest reachable run — ~24 ms,
+paid when the controller starts (the place activity's preparer, ``functions/place.py``, for each
+object as it stands), not on the put-down's first step; an asymmetric object put down at
+another heading bucket than it started in still pays it then. The IK is
 the robot's own Pinocchio kinematics, cold from fixed seeds without time-based restarts (as
 ``care_kb.evaluation.reach`` does), so the ring never depends on the machine's load. The
 control step afterwards only compares a radius with the ring (microseconds).

@@ -89,6 +89,8 @@ class Controller(MotionControl):
         self.t = 0.0
         self.engagement = Engagement(kb, self.context, engine, lambda: sim.bound,
                                      posterior=posterior, arbitration=arbitration)
+        if mode == "shared":  # what an activity's first step would compute, paid now
+            self.engagement.prepare(sorted(engine.graph.paths, key=str))
         self.assistance = 0.0
         self._last_probe = 0.0
         self._last_read_back = 0.0

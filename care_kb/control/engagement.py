@@ -33,7 +33,7 @@ The rules (issue 18), each for a mistake a person would not forgive:
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,6 +43,7 @@ from care_kb.activity import activity_for
 from care_kb.activity.args import bind_parameters
 from care_kb.activity.context import ActivityContext
 from care_kb.activity.executor import PHASE_DWELL, ActivityRunner, StepResult
+from care_kb.activity.registry import REGISTRY
 from care_kb.control.arbitration import Arbiter, ArbitrationParams
 from care_kb.inference import Belief, Candidate, IntentionEngine, Motion, PosteriorParams
 from care_kb.inference.posterior import Key, key_of
@@ -111,6 +112,17 @@ class Engagement:
         self.suspended: str | None = None
         """The latched activity whose frame is out of reach (its ``out_of_reach`` frame name)."""
         self.reach = ReachWatch()
+
+    def prepare(self, actions: Iterable[GroundAction]) -> None:
+        """Pay before the loop starts what the activities of ``actions`` would compute on their
+        first step (:meth:`~care_kb.activity.executor.ActivityRunner.prepare`: a put-down's
+        reachable spots); the runners made for it are dropped (a runner snapshots its objects
+        when it starts)."""
+        for action in actions:
+            activity = activity_for(self.kb, action.name, action.args)
+            if activity is not None and any(REGISTRY.preparer(c.type, c.function) is not None
+                                            for phase in activity.phases for c in phase.constraints):
+                ActivityRunner(activity, bind_parameters(action), self.context).prepare()
 
     # ------------------------------------------------------------------ choosing
     def choose(self, candidates: list[Candidate], motion: Motion, ee: Array, t: float, dt: float,

@@ -11,6 +11,7 @@ import numpy as np
 from care_kb.activity.args import ObjectArg, UprightArg, as_point
 from care_kb.activity.context import ActivityContext, Skill
 from care_kb.activity.functions.common import grip, hand_for
+from care_kb.activity.model import ConstraintType
 from care_kb.activity.registry import REGISTRY
 from care_kb.activity.spot_reach import HEADING_BUCKET, Ring, ring_for, spot_bias, spot_frames_of
 from care_kb.geometry import WORLD_UP, cross3, dot3, norm3, perpendicular, rodrigues, yaw_of
@@ -143,6 +144,15 @@ def prefer_reachable_spot(ctx: ActivityContext, args: Sequence[Any], commanded: 
     ring, base = preferred_ring(ctx, obj, point, here)
     out[:2, 3] += spot_bias(ring, base[:2, 3], here, there)
     return out
+
+
+@REGISTRY.prepares(ConstraintType.GEOMETRIC, "prefer_reachable_spot")
+def prepare_reachable_spot(ctx: ActivityContext, args: Sequence[Any]) -> None:
+    """The ring for the object as it stands now (its support's height and, for an asymmetric
+    object, its heading bucket): searched at start-up, not on the put-down's first step."""
+    obj, point = args
+    assert isinstance(obj, ObjectArg)
+    preferred_ring(ctx, obj, point, ctx.pose(obj.name)[:3, 3])
 
 
 @REGISTRY.end_effector("release")

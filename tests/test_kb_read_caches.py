@@ -109,3 +109,23 @@ def test_a_pose_write_leaves_other_poses_right(kb: KnowledgeBase) -> None:
     assert kb.pose("bowl")[0, 3] == round(float(B[0, 3]), 9)
     stored = read_pose(kb.graph, kb.graph.value(WORLD.bottle, CARE.pose))
     np.testing.assert_array_equal(kb.pose("bottle"), stored)
+
+
+def test_an_instances_own_fact_drops_only_its_own_cached_value(kb: KnowledgeBase) -> None:
+    """The read-back's volumes (every 0.1 s while a bottle pours) keep the other cached reads;
+    what they changed is read again. The graph is edited behind the cache's back to tell a
+    cached answer from a fresh one."""
+    assert kb.value("bowl", CARE.volume) == 0 and kb.value("bottle", CARE.empty) is False
+    bottle_pose = kb.pose("bottle")
+    assert kb.value("bottle", CARE.clean) is None  # cached: the bottle states none …
+    kb.graph.add((WORLD.bottle, CARE.clean, Literal(True)))  # … and this, behind the cache, unseen
+    assert kb.value("bottle", CARE.clean) is None
+    with kb.transaction(validate=False) as graph:
+        graph.remove((WORLD.bowl, CARE.volume, None))
+        graph.add((WORLD.bowl, CARE.volume, Literal(1e-4)))
+    assert kb.value("bowl", CARE.volume) == 1e-4  # what changed: read again
+    assert kb.value("bottle", CARE.clean) is None  # the bottle's reads kept …
+    assert np.array_equal(kb.pose("bottle"), bottle_pose)
+    with kb.transaction(validate=False) as graph:  # … until a change that is not an instance's
+        graph.add((CARE.Bottle, RDFS.comment, Literal("a class's triple")))
+    assert kb.value("bottle", CARE.clean) is True

@@ -114,6 +114,20 @@ def _pose_triple(triple: tuple[Any, Any, Any]) -> bool:
     return p in POSE_PROPERTIES or (p == RDF.type and o == _POSE_CLASS and isinstance(s, BNode))
 
 
+def _instance_facts(change: Change) -> set[tuple[str, URIRef]] | None:
+    """The (instance, property) pairs of a change's triples other than pose writes, when
+    every one of them states a fact of a world instance (None: some triple does not)."""
+    out: set[tuple[str, URIRef]] = set()
+    for t in change.added | change.removed:
+        if _pose_triple(t):
+            continue
+        s, p, _ = t
+        if not (isinstance(s, URIRef) and s.startswith(WORLD) and isinstance(p, URIRef)):
+            return None
+        out.add((local_name(s), p))
+    return out
+
+
 class ObjectAccess:
     """Reads (and pose writes) on world instances; mixed into the KnowledgeBase."""
 
@@ -138,7 +152,10 @@ class ObjectAccess:
         types of named subjects — not the ``care:Pose`` type of a pose's blank node, so the
         simulator's pose writes (ten a second) keep them; attribute values follow every change
         but a pose write (:data:`POSE_PROPERTIES` are never cached); poses follow every change,
-        a pose write only for the instances it wrote.
+        a pose write only for the instances it wrote. A change of world instances' own facts
+        (no type, subjects in the world's namespace: the read-back's volumes) drops only the
+        (instance, property) values it changed, and only the poses it wrote: an instance's
+        value is its own statement before its class's, and world files state no classes.
         """
         if change is None:
             subclass = typed = other = True
@@ -153,11 +170,14 @@ class ObjectAccess:
             self._instances.clear()
             self._named = None
             self._classes.clear()
-        if other:
+        facts = None if typed or change is None else _instance_facts(change)
+        if other and facts is None:
             self._values.clear()
             self._poses.clear()
-        else:  # a pose write: only the poses it wrote
+        else:  # a pose write, instances' own facts: only the poses and the values it wrote
             assert change is not None
+            for key in facts or ():
+                self._values.pop(key, None)
             for name in self._posed(change):
                 self._poses.pop(name, None)
 

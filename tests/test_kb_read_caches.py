@@ -129,3 +129,40 @@ def test_an_instances_own_fact_drops_only_its_own_cached_value(kb: KnowledgeBase
     with kb.transaction(validate=False) as graph:  # … until a change that is not an instance's
         graph.add((CARE.Bottle, RDFS.comment, Literal("a class's triple")))
     assert kb.value("bottle", CARE.clean) is True
+
+
+def test_a_class_memo_lasts_until_class_data_or_a_type_changes(kb: KnowledgeBase) -> None:
+    calls: list[int] = []
+
+    def compute() -> int:
+        calls.append(1)
+        return len(calls)
+
+    assert kb.class_memo("k", compute) == 1 and kb.class_memo("k", compute) == 1
+    with kb.transaction(validate=False) as graph:  # an instance's fact, a pose: kept
+        graph.remove((WORLD.bowl, CARE.volume, None))
+        graph.add((WORLD.bowl, CARE.volume, Literal(1e-4)))
+    kb.set_pose("bowl", kb.pose("bowl") @ np.diag([1.0, 1.0, 1.0, 1.0]))
+    assert kb.class_memo("k", compute) == 1
+    with kb.transaction(validate=False) as graph:
+        assert kb.class_memo("k", compute) == 2  # inside a transaction: computed as it stands
+        graph.add((CARE.Bowl, RDFS.comment, Literal("class data")))
+    assert kb.class_memo("k", compute) == 3  # a class's data changed: computed again
+    with kb.transaction(validate=False) as graph:
+        graph.add((WORLD.spill_on_desk, RDF.type, CARE.Spill))
+    assert kb.class_memo("k", compute) == 3  # a world instance's type: not class data
+    with kb.transaction(validate=False) as graph:
+        graph.add((CARE.Mug, RDFS.subClassOf, CARE.Cup))
+    assert kb.class_memo("k", compute) == 4  # a subclass axiom is
+
+
+def test_a_classs_activities_are_loaded_once_until_its_data_changes(kb: KnowledgeBase) -> None:
+    from care_kb.activity import activities_of_class, loading
+
+    first = activities_of_class(kb, CARE.Bottle)
+    assert activities_of_class(kb, CARE.Bottle)["pour"] is first["pour"]  # not loaded again
+    with kb.transaction(validate=False) as graph:
+        graph.add((CARE.Bottle, RDFS.comment, Literal("class data")))
+    again = activities_of_class(kb, CARE.Bottle)
+    assert again["pour"] is not first["pour"] and again["pour"] == first["pour"]
+    assert loading.activities_of_class(kb, CARE.Bowl).keys() != first.keys()

@@ -87,7 +87,12 @@ def load_activity(kb: KnowledgeBase, iri: URIRef, defined_by: URIRef) -> Activit
 
 
 def activities_of_class(kb: KnowledgeBase, cls: URIRef) -> dict[str, Activity]:
-    """The activities a class has, by PDDL action: its own and inherited, nearest first."""
+    """The activities a class has, by PDDL action: its own and inherited, nearest first
+    (loaded once per class until the ODB or a type changes: ``KnowledgeBase.class_memo``)."""
+    return dict(kb.class_memo(("activities_of_class", cls), lambda: _load_activities(kb, cls)))
+
+
+def _load_activities(kb: KnowledgeBase, cls: URIRef) -> dict[str, Activity]:
     out: dict[str, Activity] = {}
     for ancestor in kb.class_chain(cls):
         for iri in kb.graph.objects(ancestor, CARE.activity):

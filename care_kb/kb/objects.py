@@ -9,7 +9,7 @@ ontology documents.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -116,7 +116,7 @@ def _pose_triple(triple: tuple[Any, Any, Any]) -> bool:
 
 def _instance_facts(change: Change) -> set[tuple[str, URIRef]] | None:
     """The (instance, property) pairs of a change's triples other than pose writes, when
-    every one of them states a fact of a world instance (None: some triple does not)."""
+    every one of them is a world instance's own (a fact, a type; None: some triple is not)."""
     out: set[tuple[str, URIRef]] = set()
     for t in change.added | change.removed:
         if _pose_triple(t):
@@ -141,6 +141,7 @@ class ObjectAccess:
         self._named: frozenset[str] | None = None  # names with an rdf:type (``iri``)
         self._classes: dict[str, URIRef] = {}
         self._values: dict[tuple[str, URIRef], tuple[Any, ...]] = {}
+        self._memo: dict[Any, Any] = {}
 
     def transaction(self, validate: bool = True) -> Any:  # provided by KnowledgeBase
         raise NotImplementedError
@@ -170,7 +171,10 @@ class ObjectAccess:
             self._instances.clear()
             self._named = None
             self._classes.clear()
-        facts = None if typed or change is None else _instance_facts(change)
+        own = None if change is None else _instance_facts(change)
+        if own is None:
+            self._memo.clear()  # class data changed (or a rollback)
+        facts = None if typed else own
         if other and facts is None:
             self._values.clear()
             self._poses.clear()
@@ -180,6 +184,18 @@ class ObjectAccess:
                 self._values.pop(key, None)
             for name in self._posed(change):
                 self._poses.pop(name, None)
+
+    def class_memo(self, key: Any, compute: Callable[[], Any]) -> Any:
+        """``compute()``, remembered under ``key`` until a committed change of anything but
+        world instances' own triples (their facts, types and poses): for what a higher layer
+        derives from class data alone (a class's activities, loaded from the ODB's RDF in ~5
+        ms: on the control step that first engages one, without this). Not inside a
+        transaction, which reads the graph as it stands."""
+        if self._depth:
+            return compute()
+        if key not in self._memo:
+            self._memo[key] = compute()
+        return self._memo[key]
 
     def _posed(self, change: Change) -> set[str]:
         """The instances whose pose a pose-only change touched (their pose link or node)."""

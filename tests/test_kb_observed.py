@@ -164,3 +164,26 @@ def test_the_shapes_read_a_volume_only_as_this_module_checks_it() -> None:
             assert types == set(observed.NUMERIC)
             found += 1
     assert found == 2  # care:ContainerShape and care:SpillShape
+
+
+def test_a_read_backs_facts_keep_their_shapes_beside_its_checked_poses() -> None:
+    """A read-back with poses and facts: the shapes check the facts (a bad one refused), not
+    the poses again; anyone else's pose values get the full shapes."""
+    kb = KnowledgeBase.from_scene("pouring")
+    moved = kb.pose("bottle")
+    moved[0, 3] += 0.01
+    bad_fact = ((WORLD.bottle, CARE.on, WORLD.bowl),)  # a bowl is no support
+    update = WorldUpdate((("bottle", moved),), bad_fact, ((WORLD.bottle, CARE.on, WORLD.desk),))
+    assert update.shapes
+    before = set(kb.graph)
+    with pytest.raises(ValidationError, match="care:on names one support"):
+        update.write(kb)
+    assert set(kb.graph) == before
+    good = WorldUpdate((("bottle", moved),), ((WORLD.bottle, CARE.tipped, Literal(False)),), ())
+    good.write(kb)
+    assert kb.pose("bottle")[0, 3] == pytest.approx(moved[0, 3])
+    node = kb.graph.value(WORLD.bottle, CARE.pose)
+    with pytest.raises(ValidationError, match="unit length"), kb.transaction() as graph:
+        graph.set((node, CARE.qw, Literal(0.5)))  # a person's change: the shapes check it
+    with pytest.raises(RuntimeError, match="outside a transaction"):
+        kb.prechecked(observed.POSE_VALUES)

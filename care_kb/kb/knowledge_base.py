@@ -52,6 +52,7 @@ class KnowledgeBase(ObjectAccess):
         self._subscribers: list[Subscriber] = []
         self._barrier: Callable[[], None] | None = None
         self._depth = 0
+        self._prechecked: frozenset[URIRef] = frozenset()
         self._validator = Validator()
         self._prepared: dict[str, Any] = {}
         self._prepared_updates: dict[str, Any] = {}
@@ -153,6 +154,7 @@ class KnowledgeBase(ObjectAccess):
             self._barrier()
         self._store.log = []
         self._depth = 1
+        self._prechecked = frozenset()
         try:
             yield self.graph
             change = Change.from_log(self._store.log)
@@ -169,6 +171,7 @@ class KnowledgeBase(ObjectAccess):
         finally:
             self._store.log = None
             self._depth = 0
+            self._prechecked = frozenset()
         if change:
             self._invalidate_caches(change)
             for subscriber in list(self._subscribers):
@@ -194,10 +197,22 @@ class KnowledgeBase(ObjectAccess):
             )
         if validate and change:
             # the graph conformed before: only what reads a changed predicate can fail now
-            changed = {p for _, p, _ in change.added | change.removed}
+            # (and of those, not what the writer has checked itself: :meth:`prechecked`)
+            changed = {p for _, p, _ in change.added | change.removed} - self._prechecked
+            if not changed:
+                return
             violations = self._validator.validate(self.graph, self._focus_nodes(change), changed)
             if violations:
                 raise ValidationError("the change violates the shapes; nothing was changed:", violations)
+
+    def prechecked(self, predicates: frozenset[URIRef]) -> None:
+        """Inside a transaction: its writer has checked the values of ``predicates`` itself
+        (the simulator's read-back its poses' numbers: :mod:`care_kb.kb.observed`), so the
+        shapes' constraints that read only those are not run for it; the rest are. Forgotten
+        when the transaction ends."""
+        if not self._depth:
+            raise RuntimeError("prechecked() outside a transaction")
+        self._prechecked = self._prechecked | predicates
 
     def _focus_nodes(self, change: Change) -> list[URIRef]:
         """The named nodes a change touches (blank nodes resolved to the IRIs that own them)."""

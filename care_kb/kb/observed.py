@@ -38,6 +38,10 @@ from care_kb.kb.namespaces import CARE, local_name
 NUMERIC = frozenset({XSD.double, XSD.decimal, XSD.integer})
 """The datatypes the shapes accept for a number (``sh:or`` of ``sh:datatype``)."""
 
+POSE_VALUES = frozenset({CARE.x, CARE.y, CARE.z, CARE.qx, CARE.qy, CARE.qz, CARE.qw})
+"""What :func:`pose_problems` stands for in a read-back that also changes facts: the shapes
+check the facts, not the moving bottle's pose again (pyshacl's pose constraints were most of a
+30–90 ms check beside the loop; ``KnowledgeBase.prechecked``)."""
 EXPECTED = "expected one volume >= 0 in cubic metres"
 Triple = tuple[Any, Any, Any]
 

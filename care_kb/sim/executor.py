@@ -401,6 +401,8 @@ class WorldUpdate:
         with kb.transaction(validate=self.shapes) as graph:
             if self.poses:
                 kb.set_poses(self.poses)
+                if not any(t[1] in observed.POSE_VALUES for t in (*self.add, *self.remove)):
+                    kb.prechecked(observed.POSE_VALUES)  # checked above: the facts' shapes only
             for t in self.remove:
                 graph.remove(t)
             for t in self.add:

@@ -1,6 +1,6 @@
 """Per-step latency of the shared-autonomy pipeline, in the pouring scene, at each phase.
 
-    python benchmarks/step.py [--quick] [--unpaced] --json
+    python benchmarks/step.py [--quick] [--unpaced | --spin MS] --json
 
 The scripted operator performs the pouring task (pick, pour, place) in shared mode; every
 step's stage times are grouped by the activity phase active at that step. ``pipeline`` is the
@@ -17,7 +17,9 @@ counted in their phase's case; ``all`` has every step.
 The loop is paced to the wall clock at 100 Hz, as a person's device drives it: the KB's
 transactions run beside it (:mod:`care_kb.kb.commits`), in the time the loop sleeps. With
 ``--unpaced`` it runs as fast as it can, as a study does; then a step whose commit falls due
-before the worker has finished waits for it, and those waits are in the figures.
+before the worker has finished waits for it, and those waits are in the figures. ``--spin MS``
+polls the clock for the last MS of each period instead of sleeping (``Pacer.spin``): whether a
+loop that stays awake gets a faster step than one that sleeps ~8 ms of each 10.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import os
 import statistics
 from collections import defaultdict
 
+from care_kb.control.pacing import Pacer
 from care_kb.control.run import run
 from care_kb.control.session import Session
 from care_kb.control.tasks import task
@@ -41,7 +44,8 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
-def measure(mode: str, seconds: float, seed: int, paced: bool = True) -> dict[str, dict[str, list[float]]]:
+def measure(mode: str, seconds: float, seed: int, paced: bool = True,
+            spin: float = 0.0) -> dict[str, dict[str, list[float]]]:
     the_task = task("pour")
     groups: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     with Session.from_scene("pouring", mode=mode, seed=seed) as session:
@@ -58,7 +62,8 @@ def measure(mode: str, seconds: float, seed: int, paced: bool = True) -> dict[st
                 groups[key][stage].append(value * 1000.0)
                 groups["all"][stage].append(value * 1000.0)
 
-        run(session, the_task, operator, seconds=seconds, on_step=record, paced=paced)
+        run(session, the_task, operator, seconds=seconds, on_step=record, paced=paced,
+            pacer=Pacer(100.0, paced, spin=spin))
     return groups
 
 
@@ -68,10 +73,16 @@ def main() -> None:
     parser.add_argument("--json", action="store_true", help="one JSON object per line and case")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--unpaced", action="store_true", help="as fast as possible, not at 100 Hz")
+    parser.add_argument("--spin", type=float, default=0.0, metavar="MS",
+                        help="paced: poll the clock for the last MS of each period instead of sleeping")
     args = parser.parse_args()
+    if args.spin < 0 or (args.spin and args.unpaced):
+        parser.error(f"--spin must be >= 0 ms and needs a paced run, got {args.spin} with"
+                     f"{'' if args.unpaced else 'out'} --unpaced")
     seconds = 15.0 if args.quick else 60.0
-    shared = measure("shared", seconds, args.seed, paced=not args.unpaced)
-    direct = measure("direct", seconds, args.seed, paced=not args.unpaced)["all"]
+    spin = args.spin / 1000.0
+    shared = measure("shared", seconds, args.seed, paced=not args.unpaced, spin=spin)
+    direct = measure("direct", seconds, args.seed, paced=not args.unpaced, spin=spin)["all"]
     base_median = statistics.median(direct["pipeline"])
     base_cpu = statistics.median(direct["pipeline_cpu"])
     load = [round(x, 2) for x in os.getloadavg()]
@@ -87,6 +98,7 @@ def main() -> None:
         row["baseline_median_ms"] = round(base_median, 4)
         row["baseline_cpu_median_ms"] = round(base_cpu, 4)
         row["paced_hz"] = None if args.unpaced else 100
+        row["spin_ms"] = args.spin
         row["loadavg"] = load
         print(json.dumps(row) if args.json else row)
 

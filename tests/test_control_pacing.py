@@ -46,6 +46,41 @@ def test_a_paced_loop_sleeps_to_the_schedule_and_keeps_the_wall_clock() -> None:
     assert timing.percentile(50) == pytest.approx(4.0)
 
 
+class TickingClock(FakeClock):
+    """A clock that also moves by ``tick`` each time it is read (a loop polling it)."""
+
+    def __init__(self, tick: float) -> None:
+        super().__init__()
+        self.tick = tick
+        self.reads = 0
+
+    def __call__(self) -> float:
+        self.reads += 1
+        self.now += self.tick
+        return self.now
+
+
+def test_a_spinning_pacer_sleeps_short_of_the_deadline_and_polls_the_rest() -> None:
+    clock = TickingClock(1e-4)
+    pacer = Pacer(100.0, paced=True, clock=clock, sleep=clock.sleep, spin=0.002)
+    for k in range(1, 51):
+        pacer.begin()
+        clock.now += 0.004
+        pacer.end(k * 0.01)
+    # each period: 4 ms of work and the clock's reads (0.1 ms each), a sleep to 2 ms before
+    # the deadline (10 − 4 − 0.2 − 2 = 3.8 ms; the polls may overshoot the deadline by a read)
+    assert len(clock.slept) == 50 and all(0.0036 - 1e-9 <= s <= 0.0038 + 1e-9 for s in clock.slept)
+    assert clock.reads > 50 * 15  # ~20 polls of 0.1 ms per period
+    assert pacer.timing.wall_seconds == pytest.approx(0.5, abs=2e-4)
+    assert pacer.timing.overruns == 0
+    late = Pacer(100.0, paced=True, clock=clock, sleep=clock.sleep, spin=0.002)
+    clock.slept.clear()
+    late.begin()
+    clock.now += 0.009  # 1 ms left: less than the spin, so no sleep at all
+    late.end(0.01)
+    assert clock.slept == []
+
+
 def test_a_slow_step_is_an_overrun_and_the_next_step_catches_up_without_sleeping() -> None:
     clock = FakeClock()
     pacer = Pacer(100.0, paced=True, clock=clock, sleep=clock.sleep)

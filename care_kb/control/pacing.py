@@ -64,8 +64,14 @@ class Pacer:
     """Marks each step's start and end; sleeps until the next is due when ``paced``."""
 
     def __init__(self, rate: float, paced: bool, clock: Callable[[], float] = time.perf_counter,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+                 sleep: Callable[[float], None] = time.sleep, spin: float = 0.0) -> None:
         self.period = 1.0 / rate
+        self.spin = spin
+        """Seconds before each step is due from which the loop polls the clock instead of
+        sleeping (0: it sleeps to the deadline). A loop that sleeps ~8 ms of each 10 ms period
+        may wake with cold caches; ``benchmarks/step.py --spin MS`` measures whether polling
+        the last part of the period makes the paced step faster (docs/decisions.md, "Paced
+        steps"). It costs that much of a core each period."""
         self.timing = LoopTiming(rate, paced)
         self._clock = clock
         self._sleep = sleep
@@ -86,8 +92,11 @@ class Pacer:
         if timing.paced:
             self._due += self.period
             if now < self._due:
-                self._sleep(self._due - now)
+                if self._due - now > self.spin:
+                    self._sleep(self._due - now - self.spin)
                 now = self._clock()
+                while now < self._due:  # the last ``spin`` seconds, polled
+                    now = self._clock()
             elif now - self._due > MAX_LAG_PERIODS * self.period:
                 self._due = now
         timing.wall_seconds = now - self._start

@@ -89,6 +89,8 @@ class Controller(MotionControl):
         self.t = 0.0
         self.engagement = Engagement(kb, self.context, engine, lambda: sim.bound,
                                      posterior=posterior, arbitration=arbitration)
+        if mode == "shared":  # what an activity's first step would compute, paid now
+            self.engagement.prepare(sorted(engine.graph.paths, key=str))
         self.assistance = 0.0
         self._last_probe = 0.0
         self._last_read_back = 0.0
@@ -271,7 +273,7 @@ class Controller(MotionControl):
                 if action is not None:
                     apply_effects(kb, action, skip_observed=True)
                 update.write(kb)
-            return job, action is not None or update.facts, update
+            return job, action is not None or update.shapes, update
         return prepare
 
     def flush(self, events: list[dict[str, Any]] | None = None) -> None:

@@ -144,6 +144,10 @@ class ActivityContext:
         self.world = world
         self.kb = kb
         self._cache: dict[tuple[str, str], Any] = {}
+        self.next_use: dict[str, tuple[str, tuple[str, ...]]] = {}
+        """Per object, the next action that uses it on the plan the person most probably
+        follows (``(name, args)``; empty without goal recognition): set from above (the
+        session's goal posterior), read by the put-down's spot preference."""
 
     def pose(self, name: str) -> Array:
         return np.asarray(self.world.pose(name), dtype=float)

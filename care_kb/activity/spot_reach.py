@@ -114,22 +114,47 @@ class SpotFrames:
     symmetric: bool
     pour: tuple[Array, Array, Array, tuple[Array, ...]] | None
     """(its pouring frame, its toolframe, the bottle's toolframe, the bottle's grasps)"""
+    regrasp: bool = True
+    """Whether the spot must let the arm grasp it again (False: only the pour into it)."""
+    tag: str = ""
+    """Which next actions these are (the ring cache's key): ``grasp``, ``pour:BOTTLE``, both."""
 
 
-def spot_frames_of(kb: KnowledgeBase, name: str) -> SpotFrames:
-    """The class data of ``name`` (and of the world's first bottle) the ring needs."""
+NextUse = tuple[str, tuple[str, ...]]
+"""The next action that uses the object on the likely plan: ``(name, args)``."""
+
+
+def spot_frames_of(kb: KnowledgeBase, name: str, next_use: NextUse | None = None) -> SpotFrames:
+    """The class data of ``name`` the ring needs, for the next action the likely plan does
+    with it (``next_use``, from the goal posterior) or, without a plan, for either next action
+    a put-down object usually sees: grasped again and, if it has pouring frames, poured into by
+    the world's first bottle. A plan's next ``pour`` into it asks for that pour alone, with the
+    bottle the plan pours from; a plan's next ``pick`` (or a pour out of it, which needs one)
+    asks for the re-grasp alone."""
     grasps = tuple(g.frame for g in kb.grasps(name))
     symmetric = kb.relative_vector(name, CARE.symmetryAxis) is not None
+    regrasp, source = True, None
+    if next_use is not None:
+        action, args = next_use
+        if action == "pour" and len(args) >= 2 and args[1] == name:
+            regrasp, source = False, args[0]
+        elif action == "pick" or (action == "pour" and args and args[0] == name):
+            regrasp, source = True, ""
     pour = None
     pouring = kb.relative_pose(name, CARE.pouringFrame)
     own_tool = kb.relative_pose(name, CARE.toolframe)
     bottles = sorted(b for b in kb.instances(CARE.Bottle) if b != name)
-    if pouring is not None and own_tool is not None and bottles:
-        tool = kb.relative_pose(bottles[0], CARE.toolframe)
-        bottle_grasps = tuple(g.frame for g in kb.grasps(bottles[0]))
+    if source is None:
+        source = bottles[0] if bottles else ""
+    if pouring is not None and own_tool is not None and source:
+        tool = kb.relative_pose(source, CARE.toolframe)
+        bottle_grasps = tuple(g.frame for g in kb.grasps(source))
         if tool is not None and bottle_grasps:
             pour = (pouring, own_tool, tool, bottle_grasps)
-    return SpotFrames(grasps, symmetric, pour)
+    if pour is None:
+        regrasp = True
+    parts = (["grasp"] if regrasp else []) + ([f"pour:{kb.class_of(source)}"] if pour is not None else [])
+    return SpotFrames(grasps, symmetric, pour, regrasp, "+".join(parts))
 
 
 def action_frames(frames: SpotFrames, spot: Array, base: Array) -> list[list[Array]]:
@@ -138,7 +163,7 @@ def action_frames(frames: SpotFrames, spot: Array, base: Array) -> list[list[Arr
     frame appended to each (the pour is needed as well as the grasp)."""
     axis_point = np.array([base[0, 3], base[1, 3], 0.0])
     alternatives = []
-    for G in frames.grasps:
+    for G in frames.grasps if frames.regrasp else ():
         grasp = spot @ G
         if frames.symmetric:
             axis_point[2] = grasp[2, 3]
@@ -235,10 +260,10 @@ _RINGS: dict[tuple[object, ...], Ring | None] = {}
 def ring_for(frames: SpotFrames, cls: str, base: Array, z: float, heading: float) -> Ring | None:
     """The ring for an object of class ``cls`` (its :class:`SpotFrames`) put down at height
     ``z`` with relative heading ``heading``, searched once per process per (base, class, height
-    to 1 mm, heading bucket, pour)."""
+    to 1 mm, heading bucket, next actions)."""
     bucket = 0 if frames.symmetric else round(heading / HEADING_BUCKET)
     base = np.ascontiguousarray(np.round(base, 6), dtype=float)
-    key = (base.tobytes(), cls, round(z, 3), bucket, frames.pour is not None)
+    key = (base.tobytes(), cls, round(z, 3), bucket, frames.tag)
     if key not in _RINGS:
         _RINGS[key] = search_ring(frames, base, round(z, 3), bucket * HEADING_BUCKET,
                                   _cold_ik(base.tobytes()))

@@ -33,7 +33,7 @@ from care_kb.errors import UserError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from care_kb.evaluation.study import DEFAULT_TRIALS, EXTRA_STUDIES, MODES, QUICK_TASKS, TASKS
+    from care_kb.evaluation.study import DEFAULT_TRIALS, EXTRA_STUDIES, GOAL_WORLD, MODES, QUICK_TASKS, TASKS
 
     parser = subparsers.add_parser(
         "eval",
@@ -47,6 +47,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"comma-separated, among {', '.join((*TASKS, *EXTRA_STUDIES))} "
         f"(default: {','.join(TASKS)}; with --quick: {','.join(QUICK_TASKS)})",
     )
+    parser.add_argument(
+        "--goal", action="append", default=None, metavar="PDDL",
+        help='a goal as a task, e.g. "(filled bowl cereal)" (repeatable; beside --tasks, or alone): '
+        "the simulated person plans for it and carries out each action; judged by the goal holding "
+        "in the simulated world (docs/evaluation.md)",
+    )
+    parser.add_argument("--world", default=None, metavar="SCENE|FILE",
+                        help=f"the world of the --goal trials: a built-in scene or a world file "
+                        f"(default: {GOAL_WORLD})")
+    parser.add_argument("--goals", default=None, metavar="FILE",
+                        help="goal hypotheses (one PDDL goal a line) every trial's session recognizes, "
+                        "weighing the intention posterior with the plan prior")
     parser.add_argument(
         "--modes", default=",".join(MODES), help="comma-separated: shared, direct (default both)"
     )
@@ -130,17 +142,27 @@ def config_from_args(args: argparse.Namespace) -> Any:
     from care_kb.evaluation.protocol import seed_set
     from care_kb.evaluation.study import (
         EXTRA_STUDIES,
+        GOAL_WORLD,
         MAX_TRIALS,
         MODES,
         TASKS,
+        TIME_LIMITS,
         StudyConfig,
         default_workers,
+        goal_time_limit,
         parse_list,
         quick_config,
     )
     from care_kb.evaluation.sweep import load_sweep
 
-    tasks = TASKS if args.tasks is None else parse_list(args.tasks, (*TASKS, *EXTRA_STUDIES), "tasks")
+    goals = tuple(dict.fromkeys(g.strip() for g in args.goal or ()))
+    if any(not g for g in goals):
+        raise UserError('--goal: expected a PDDL goal, e.g. "(filled bowl water)"')
+    if args.world is not None and not goals:
+        raise UserError("--world is the world of the --goal trials: give a --goal")
+    named = TASKS if args.tasks is None and not goals else () if args.tasks is None \
+        else parse_list(args.tasks, (*TASKS, *EXTRA_STUDIES), "tasks")
+    tasks = (*named, *goals)
     modes = parse_list(args.modes, MODES, "modes")
     trials = _int(args.trials, "trials", 1, MAX_TRIALS)
     seed = _int(args.seed, "seed", 0, 10**9)
@@ -150,11 +172,23 @@ def config_from_args(args: argparse.Namespace) -> Any:
     operators = load_operators(args.operator)
     backend, address = _backend(args)
     sweep = () if args.sweep is None else load_sweep(Path(args.sweep))
+    world = args.world or GOAL_WORLD
+    limits = dict(TIME_LIMITS)
+    for goal in goals:  # planned now: a goal with no plan fails before a trial runs
+        limits[goal] = goal_time_limit(world, goal)
+    hypotheses: tuple[str, ...] = ()
+    if args.goals is not None:
+        from care_kb.evaluation.goal_trials import open_world
+        from care_kb.symbolic.recognition_problems import kb_recognizer, read_goals
+
+        hypotheses = tuple(read_goals(Path(args.goals)))
+        kb_recognizer(open_world(world)[0], hypotheses)  # every hypothesis fits the world
     config = StudyConfig(
         tasks=tasks, modes=modes, trials=trials, seed=seed, operators=operators, workers=workers,
-        placements=placements, backend=backend, address=address, sweep=sweep,
+        placements=placements, backend=backend, address=address, sweep=sweep, time_limits=limits,
+        goals=goals, world=world, hypotheses=hypotheses,
     )
-    return quick_config(config, tasks_given=args.tasks is not None) if args.quick else config
+    return quick_config(config, tasks_given=args.tasks is not None or bool(goals)) if args.quick else config
 
 
 def _backend(args: argparse.Namespace) -> tuple[str, str | None]:
@@ -173,7 +207,8 @@ def _resumed(args: argparse.Namespace) -> Any:
     from care_kb.evaluation.journal import Journal
     from care_kb.evaluation.study import MODES, default_workers
 
-    defaults = {"tasks": None, "modes": ",".join(MODES), "trials": "20", "seed": "0",
+    defaults = {"tasks": None, "goal": None, "world": None, "goals": None,
+                "modes": ",".join(MODES), "trials": "20", "seed": "0",
                 "placements": "standard", "operator": None, "out": "eval", "quick": False, "sweep": None}
     given = [f"--{k}" for k, default in defaults.items() if getattr(args, k) != default]
     if given:

@@ -30,20 +30,21 @@ import numpy as np
 from care_kb.control.tasks import Task, pour_into, put_down, retreat, take
 from care_kb.devices.scripted import SubGoal
 from care_kb.errors import UserError
-from care_kb.kb import KnowledgeBase
+from care_kb.kb import CARE, KnowledgeBase
 from care_kb.symbolic import GroundAction
 from care_kb.symbolic.facts import object_types, state
 from care_kb.symbolic.planner import plan
 from care_kb.symbolic.problem import parse_goal
+from care_kb.symbolic.types import Condition
 
 Array = np.ndarray
 ACTIONS = ("pick", "pour", "place")
 """The actions a simulated person knows how to carry out."""
 
 
-def goal_task(kb: KnowledgeBase, goal: str, scene: str = "") -> Task:
-    """The task of reaching ``goal`` (PDDL) in ``kb``'s world; UserError for a goal that does
-    not fit the world, has no plan, or needs an action the person cannot do yet."""
+def goal_plan(kb: KnowledgeBase, goal: str) -> tuple[tuple[Condition, ...], tuple[GroundAction, ...]]:
+    """The goal's literals and the shortest plan for it from ``kb``'s world; UserError for a
+    goal that does not fit the world, has no plan, or needs an action the person cannot do yet."""
     literals = parse_goal(goal, object_types(kb))
     result = plan(kb, literals)
     if not result.found:
@@ -52,7 +53,12 @@ def goal_task(kb: KnowledgeBase, goal: str, scene: str = "") -> Task:
     if unknown:
         raise UserError(f"--goal {goal}: the plan needs {unknown[0]}; a simulated person carries out "
                         f"only {', '.join(ACTIONS)} so far")
-    steps = result.plan
+    return literals, result.plan
+
+
+def goal_task(kb: KnowledgeBase, goal: str, scene: str = "") -> Task:
+    """The task of reaching ``goal`` (PDDL) in ``kb``'s world (:func:`goal_plan`)."""
+    literals, steps = goal_plan(kb, goal)
 
     def subgoals(world: KnowledgeBase) -> list[SubGoal]:
         return person_plan(world, steps)
@@ -67,32 +73,53 @@ def goal_task(kb: KnowledgeBase, goal: str, scene: str = "") -> Task:
 
 def person_plan(kb: KnowledgeBase, steps: tuple[GroundAction, ...]) -> list[SubGoal]:
     """The sub-goals of a person carrying out ``steps`` in order, then moving the hand away."""
-    out: list[SubGoal] = []
+    return [g for _, chunk in plan_chunks(kb, steps) for g in chunk]
+
+
+def plan_actions(kb: KnowledgeBase, steps: tuple[GroundAction, ...]) -> list[str | None]:
+    """The action (``(pick bottle desk robot_arm)``) each of :func:`person_plan`'s sub-goals
+    carries out, None for the hand moving away at the end: the truth that the study's
+    action-inference accuracy compares the intention posterior with."""
+    return [action for action, chunk in plan_chunks(kb, steps) for _ in chunk]
+
+
+def plan_chunks(kb: KnowledgeBase, steps: tuple[GroundAction, ...]) -> list[tuple[str | None, list[SubGoal]]]:
+    """Per action the person carries out (its text), its sub-goals; an object still held when
+    the plan ends is put back where it was taken from (its own ``place``); then the retreat."""
+    out: list[tuple[str | None, list[SubGoal]]] = []
     taken_from: dict[str, tuple[str, Array]] = {}
     held: str | None = None
+    arm = kb.instances(CARE.Manipulator)[0]
     for action in steps:
         if action.name == "pick":
             name, support = action.args[0], action.args[1]
             taken_from[name] = (support, kb.pose(name)[:3, 3].copy())
-            out += take(kb, name, lift=0.12)
+            out.append((str(action), take(kb, name, lift=0.12)))
             held = name
         elif action.name == "pour":
-            out += pour_into(kb, action.args[0], action.args[1])
+            out.append((str(action), pour_into(kb, action.args[0], action.args[1])))
         elif action.name == "place":
-            out += _place(kb, action.args[0], action.args[1], taken_from.get(action.args[0]))
+            name, support = action.args[0], action.args[1]
+            out.append((str(action), _place(kb, name, support, taken_from.get(name))))
             held = None
     if held is not None:  # the goal did not need it put down: a person puts it back all the same
         support, _ = taken_from[held]
-        out += _place(kb, held, support, taken_from[held])
-    out.append(retreat())
+        out.append((f"(place {held} {support} {arm})", _place(kb, held, support, taken_from[held])))
+    out.append((None, [retreat()]))
     return out
 
 
-def _place(kb: KnowledgeBase, name: str, support: str, taken: tuple[str, Array] | None) -> list[SubGoal]:
+def place_spot(kb: KnowledgeBase, name: str, support: str, taken: tuple[str, Array] | None) -> Array:
+    """Where a person puts ``name`` down on ``support`` (its frame's position): back where it
+    was taken from (``taken``: that support and position) if that was on ``support``, else over
+    the middle of the support's top, at the object's height above it."""
     if taken is not None and taken[0] == support:
-        spot = taken[1]
-    else:  # over the middle of the support's top, at the object's height above it
-        spot = kb.pose(support)[:3, 3].copy()
-        spot[2] = kb.pose(name)[2, 3]
-    return put_down(name, spot, above=0.10, below=0.02, tolerance=0.02, dwell=0.1,
-                    carry=f"carry {name}", down=f"put {name} down")
+        return taken[1]
+    spot = kb.pose(support)[:3, 3].copy()
+    spot[2] = kb.pose(name)[2, 3]
+    return spot
+
+
+def _place(kb: KnowledgeBase, name: str, support: str, taken: tuple[str, Array] | None) -> list[SubGoal]:
+    return put_down(name, place_spot(kb, name, support, taken), above=0.10, below=0.02, tolerance=0.02,
+                    dwell=0.1, carry=f"carry {name}", down=f"put {name} down")

@@ -18,6 +18,7 @@ session was given goals.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor, wait
 
@@ -35,7 +36,12 @@ goal prior is issue 20's item 4."""
 class GoalWatch:
     """The goal posterior of one session, updated in a worker thread as activities complete."""
 
-    def __init__(self, kb: KnowledgeBase, goals: Sequence[str]) -> None:
+    def __init__(self, kb: KnowledgeBase, goals: Sequence[str], weight: float = PLAN_PRIOR_WEIGHT) -> None:
+        if not (math.isfinite(weight) and weight >= 0):
+            raise UserError(f"plan prior weight: expected a finite number >= 0, got {weight!r}")
+        self.weight = weight
+        """Nats of the plan prior at probability 1 (0: the goals are recognized but do not
+        inform the intention posterior: the study's arm without it)."""
         self.recognizer = kb_recognizer(kb, goals)  # checks every goal now: bad input fails here
         self._kb = kb
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="goal-recognition")
@@ -60,9 +66,25 @@ class GoalWatch:
     def plan_prior(self) -> dict[str, float]:
         """Log-weights for the intention posterior: the likely next actions (empty before the
         first posterior)."""
-        if self.latest is None:
+        if self.latest is None or self.weight == 0.0:
             return {}
-        return {a: PLAN_PRIOR_WEIGHT * p for a, p in self.recognizer.next_actions(self.latest).items()}
+        return {a: self.weight * p for a, p in self.recognizer.next_actions(self.latest).items()}
+
+    def next_uses(self) -> dict[str, tuple[str, tuple[str, ...]]]:
+        """For each object, the next action that uses it on the most probable goal's plan
+        (after the current one: the put-down under way is not its own next use), as
+        ``(name, args)``: what the put-down keeps reachable (``spot_reach``). Empty before the
+        first posterior and with the plan prior off (weight 0: the arm without the goals)."""
+        if self.latest is None or self.weight == 0.0:
+            return {}
+        ahead = self.recognizer.plans_ahead(self.latest)
+        if not ahead:
+            return {}
+        out: dict[str, tuple[str, tuple[str, ...]]] = {}
+        for step in ahead[0][1][1:]:
+            for name in step.args:
+                out.setdefault(name, (step.action, step.args))
+        return out
 
     def flush(self) -> Recognition | None:
         """Wait for the posterior of everything observed so far."""

@@ -20,7 +20,7 @@ from rdflib import URIRef
 
 from care_kb.control.arbitration import ArbitrationParams
 from care_kb.control.controller import Controller
-from care_kb.control.goals import GoalWatch
+from care_kb.control.goals import PLAN_PRIOR_WEIGHT, GoalWatch
 from care_kb.control.report import GoalReport, StepReport
 from care_kb.control.safety import SafetyLimits
 from care_kb.errors import UserError
@@ -95,7 +95,8 @@ class Session:
     def __init__(self, kb: KnowledgeBase, *, mode: str = "shared", headless: bool = True,
                  seed: int = 0, limits: SafetyLimits | None = None, name: str = "",
                  goals: Sequence[str] | None = None, posterior: PosteriorParams | None = None,
-                 arbitration: ArbitrationParams | None = None) -> None:
+                 arbitration: ArbitrationParams | None = None,
+                 plan_prior_weight: float = PLAN_PRIOR_WEIGHT) -> None:
         if mode not in MODES:
             raise UserError(f"unknown mode {mode!r}; expected one of: {', '.join(MODES)}")
         manipulators = kb.instances(CARE.Manipulator)
@@ -126,7 +127,7 @@ class Session:
             limits = SafetyLimits(workspace=default_workspace(kb, self.manipulator))
         self.controller = Controller(kb, self.sim, self.kinematics, self.engine, mode=mode, limits=limits,
                                      posterior=posterior, arbitration=arbitration)
-        self.goals = GoalWatch(kb, goals) if goals else None
+        self.goals = GoalWatch(kb, goals, plan_prior_weight) if goals else None
         """Goal recognition over ``goals`` (PDDL), beside the loop (:mod:`care_kb.control.goals`)."""
         self._recognition: Recognition | None = None
 
@@ -168,6 +169,7 @@ class Session:
         if recognition is not self._recognition:  # a new goal posterior: the plan prior follows
             self._recognition = recognition
             self.controller.posterior.plan_prior = self.goals.plan_prior()
+            self.controller.context.next_use = self.goals.next_uses()
         return replace(report, goals=tuple(GoalReport(g.goal, g.probability)
                                            for g in recognition.goals[:TOP_GOALS]))
 

@@ -24,11 +24,12 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from care_kb.control.goal_task import place_spot
 from care_kb.control.sight import far_end, visible_top
 from care_kb.control.tasks import (
     GLASS,
@@ -43,6 +44,7 @@ from care_kb.devices.scripted import SubGoal
 from care_kb.errors import UserError
 from care_kb.geometry import invert, make_pose, pour_axis, rotate_about_line, symmetric_grasp
 from care_kb.kb import CARE, KnowledgeBase
+from care_kb.symbolic import GroundAction
 
 from .operator import DirectGoal
 
@@ -175,10 +177,16 @@ def pour_goals(kb: KnowledgeBase) -> list[DirectGoal]:
     """Pick the bottle, tilt it over the bowl until a glass's worth is in, set it upright, put
     it back."""
     goals, _ = _pick(kb, "bottle")
-    home = kb.pose("bottle")
-    bowl = kb.pose("bowl")
-    mouth = visible_top(kb, "bottle")  # the bottle's mouth, in its frame
-    opening = (bowl @ np.append(visible_top(kb, "bowl"), 1.0))[:3]  # the bowl's, in the world
+    return goals + pour_over(kb, "bottle", "bowl") + _put_down("bottle", kb.pose("bottle"))
+
+
+def pour_over(kb: KnowledgeBase, source: str, target: str) -> list[DirectGoal]:
+    """With ``source`` held: beside ``target``, tilted over it until a glass's worth is in,
+    upright again (the world ``kb`` as it stood before the trial)."""
+    home = kb.pose(source)
+    bowl = kb.pose(target)
+    mouth = visible_top(kb, source)  # the bottle's mouth, in its frame
+    opening = (bowl @ np.append(visible_top(kb, target), 1.0))[:3]  # the bowl's, in the world
     P = opening
     away = home[:3, 3] - bowl[:3, 3]
     away[2] = 0.0
@@ -193,14 +201,13 @@ def pour_goals(kb: KnowledgeBase) -> list[DirectGoal]:
     axis = pour_axis(beside, bowl, opening)
     over = P + lift
     tilted = rotate_about_line(make_pose(np.eye(3), over - mouth), over, axis, POUR_TILT)
-    goals += [
-        _g(_object_to("bottle", beside), "beside bowl", True, tolerance=0.02, dwell=0.1),
-        _g(steady_pour("bottle", _object_to("bottle", tilted), _object_to("bottle", beside),
-                       aim=_stream_into("bottle", "bowl")),
-           "tilt, pour", True, tolerance=0.015, done=poured_enough("bowl", GLASS), timeout=40.0),
-        _g(_object_to("bottle", beside), "upright", True, tolerance=0.02, dwell=0.1),
+    return [
+        _g(_object_to(source, beside), f"beside {target}", True, tolerance=0.02, dwell=0.1),
+        _g(steady_pour(source, _object_to(source, tilted), _object_to(source, beside),
+                       aim=_stream_into(source, target)),
+           "tilt, pour", True, tolerance=0.015, done=poured_enough(target, GLASS), timeout=40.0),
+        _g(_object_to(source, beside), "upright", True, tolerance=0.02, dwell=0.1),
     ]
-    return goals + _put_down("bottle", home)
 
 
 def wipe_goals(kb: KnowledgeBase) -> list[DirectGoal]:
@@ -263,6 +270,37 @@ def drawer_goals(kb: KnowledgeBase) -> list[DirectGoal]:
         _g(_fixed(moved(opened_grasp, 0.08 * unit + np.array([0.0, 0.0, 0.10]))), "retreat", False,
            tolerance=0.03),
     ]
+
+
+def plan_goals(kb: KnowledgeBase, steps: Sequence[GroundAction]) -> list[DirectGoal]:
+    """A goal's plan (``care-kb eval --goal``) as a direct-mode person carries it out: each
+    pick, pour and place as the tasks above do them, the put-downs where the shared-mode
+    person puts things (``goal_task.place_spot``), an object still held at the end put back."""
+    out: list[DirectGoal] = []
+    taken: dict[str, tuple[str, Array]] = {}
+    held: str | None = None
+
+    def put(name: str, support: str) -> list[DirectGoal]:
+        at = kb.pose(name)
+        at[:3, 3] = place_spot(kb, name, support, taken.get(name))
+        return _put_down(name, at)
+
+    for action in steps:
+        if action.name == "pick":
+            held = action.args[0]
+            taken[held] = (action.args[1], kb.pose(held)[:3, 3].copy())
+            out += _pick(kb, held)[0]
+        elif action.name == "pour":
+            out += pour_over(kb, action.args[0], action.args[1])
+        elif action.name == "place":
+            out += put(action.args[0], action.args[1])
+            held = None
+        else:
+            raise UserError(f"no direct-mode sub-goals for {action}; a direct-mode person carries out "
+                            "pick, pour and place")
+    if held is not None:
+        out += put(held, taken[held][0])
+    return out
 
 
 DIRECT_GOALS: dict[str, Callable[[KnowledgeBase], list[DirectGoal]]] = {

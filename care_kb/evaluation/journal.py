@@ -23,7 +23,7 @@ from typing import IO, Any
 from care_kb.errors import UserError
 
 from .operator import OperatorModel
-from .study import StudyConfig
+from .study import GOAL_WORLD, StudyConfig
 from .trial import TrialKey, TrialResult
 
 CONFIG_FILE = "study.json"
@@ -43,6 +43,8 @@ def config_from_dict(data: dict[str, Any], source: str) -> StudyConfig:
             time_limits={str(k): float(v) for k, v in data["time_limits"].items()},
             quick=bool(data["quick"]), placements=str(data["placements"]),
             sweep=tuple(tuple((str(k), v) for k, v in point) for point in data.get("sweep", [])),
+            goals=tuple(data.get("goals", ())), world=str(data.get("world", GOAL_WORLD)),
+            hypotheses=tuple(data.get("hypotheses", ())),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(f"{source}: not a study configuration care-kb wrote ({exc!r})") from None

@@ -132,12 +132,26 @@ WIDE_DRAWER: dict[str, Any] = {
 """Wide drawer: the night stand at bearings up to ±40°, its front turned up to ±60° from facing
 the arm; ``wide-away`` hidden from the user's seat, as ``away``."""
 
-FAMILIES: dict[str, dict[str, Any]] = {"pouring": POURING, "wiping": WIPING, "drawer": DRAWER}
+CEREAL: dict[str, Any] = {
+    "scene": "cereal",
+    "variants": ("box-left", "box-right"),
+    "jitter": 0.04,               # each object this far (m) either way in x and y from its scene spot
+}
+"""Cereal scene (``--goal`` trials there, issue 20): the cereal box, the milk bottle, the bowl
+and the cup each moved up to ``jitter`` from where the scene puts them; ``box-right`` swaps the
+cereal box and the milk bottle (mirrored across y = 0). Every pour a goal hypothesis of
+``cereal.goals`` needs (cereal into the bowl, milk into the bowl or the cup) must be reached."""
+
+FAMILIES: dict[str, dict[str, Any]] = {"pouring": POURING, "wiping": WIPING, "drawer": DRAWER,
+                                       "cereal": CEREAL}
 """The standard set: the conditions the study has used since issue 7 (the default)."""
 WIDE: dict[str, dict[str, Any]] = {"pouring": WIDE_POURING, "wiping": WIDE_WIPING, "drawer": WIDE_DRAWER}
 """The wide set (issue 18): each standard condition's idea over the whole reachable workspace."""
 TASK_FAMILY: dict[str, str] = {"pour": "pouring", "pick-place": "pouring", "wipe": "wiping",
                                "drawer": "drawer"}
+SCENE_FAMILY: dict[str, str] = {"pouring": "pouring", "cereal": "cereal"}
+"""The placements of a ``--goal`` trial, by its scene: a scene not named here (or a world
+file) is run as it stands."""
 PLACEMENT_SETS: tuple[str, ...] = ("standard", "wide", "all")
 """``--placements``: ``all`` is the standard conditions, then the wide ones."""
 DEFAULT_SET = "standard"
@@ -145,14 +159,15 @@ DEFAULT_SET = "standard"
 
 def conditions(family: str, placement_set: str = DEFAULT_SET) -> tuple[str, ...]:
     """The conditions of ``family`` in ``placement_set``, in the order trial seeds cycle them."""
-    standard, wide = tuple(FAMILIES[family]["variants"]), tuple(WIDE[family]["variants"])
-    return {"standard": standard, "wide": wide, "all": standard + wide}[placement_set]
+    standard = tuple(FAMILIES[family]["variants"])
+    wide = tuple(WIDE[family]["variants"]) if family in WIDE else standard  # no wide set: the standard
+    return {"standard": standard, "wide": wide, "all": tuple(dict.fromkeys(standard + wide))}[placement_set]
 
 
 def ranges(family: str, condition: str) -> dict[str, Any]:
     """What ``condition`` draws from: its set's ranges for the family, overridden by the
     condition's own entry (the drawer's and the wide window's per-condition ranges)."""
-    spec = WIDE[family] if condition in WIDE[family]["variants"] else FAMILIES[family]
+    spec = WIDE[family] if family in WIDE and condition in WIDE[family]["variants"] else FAMILIES[family]
     shared = {k: v for k, v in spec.items() if k not in spec["variants"]}
     return {**shared, **spec.get(condition, {})}
 

@@ -33,11 +33,14 @@ def pick_place_spot(kb: KnowledgeBase, bottle: Array, bowl: Array) -> Array:
     return pose_at(float(spot[0]), float(spot[1]), float(bottle[2, 3]))
 
 
-def pouring_frames(kb: KnowledgeBase, bottle: Array, bowl: Array, base: Array
+def pouring_frames(kb: KnowledgeBase, bottle: Array, bowl: Array, base: Array,
+                   source: str = "bottle", target: str = "bowl", place: Array | None = None
                    ) -> tuple[list[Array], list[Array]]:
     """Key frames and the hand's path for pour and pick-place with the bottle at ``bottle`` and
-    the bowl at ``bowl`` (4×4 world poses): (cold-IK frames, the path through them)."""
-    grasp_rel = kb.grasps("bottle")[0].frame
+    the bowl at ``bowl`` (4×4 world poses): (cold-IK frames, the path through them). For
+    another pair, ``source`` and ``target`` name them and ``place`` is where the source goes
+    down afterwards (default: pick-place's spot)."""
+    grasp_rel = kb.grasps(source)[0].frame
     height = float(grasp_rel[2, 3])
     toward = base[:3, 3] - bottle[:3, 3]
     toward[2] = 0.0
@@ -47,9 +50,9 @@ def pouring_frames(kb: KnowledgeBase, bottle: Array, bowl: Array, base: Array
     pre = make_pose(grasp[:3, :3], in_front)
     lift = lifted(grasp, 0.15)
     in_bottle = invert(bottle) @ grasp  # the hand in the bottle's frame while it is held
-    tool = kb.relative_pose("bottle", CARE.toolframe)
-    bowl_tool = kb.relative_pose("bowl", CARE.toolframe)
-    pouring = kb.relative_pose("bowl", CARE.pouringFrame)
+    tool = kb.relative_pose(source, CARE.toolframe)
+    bowl_tool = kb.relative_pose(target, CARE.toolframe)
+    pouring = kb.relative_pose(target, CARE.pouringFrame)
     assert tool is not None and bowl_tool is not None and pouring is not None
     P = (bowl @ pouring)[:3, 3]
     lifted_bottle = lifted(bottle, 0.15)
@@ -58,7 +61,7 @@ def pouring_frames(kb: KnowledgeBase, bottle: Array, bowl: Array, base: Array
     tilts = [rotate_about_line(upright_at_p, P, axis, angle) @ in_bottle
              for angle in (math.pi / 4, math.pi / 2)]
     over = make_pose(lift[:3, :3], 0.5 * (lift[:3, 3] + lifted(upright_at_p @ in_bottle, 0.1)[:3, 3]))
-    place = pick_place_spot(kb, bottle, bowl) @ in_bottle
+    place = (pick_place_spot(kb, bottle, bowl) if place is None else place) @ in_bottle
     key = [grasp, lift, *tilts, place]
     path = [pre, grasp, lift, over, *tilts, over, lift, grasp, lift, lifted(place, 0.08), place]
     return key, path

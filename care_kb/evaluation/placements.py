@@ -53,7 +53,15 @@ from care_kb.kb.placement import Footprint, class_footprint, collisions, pose_at
 from care_kb.robot import pedestal_box
 from care_kb.sim.camera import user_seat
 
-from .placement_conditions import DEFAULT_SET, FAMILIES, PLACEMENT_SETS, TASK_FAMILY, conditions, ranges
+from .placement_conditions import (
+    DEFAULT_SET,
+    FAMILIES,
+    PLACEMENT_SETS,
+    SCENE_FAMILY,
+    TASK_FAMILY,
+    conditions,
+    ranges,
+)
 from .placement_frames import (
     DRAWER_IN_STAND,
     drawer_frames,
@@ -472,4 +480,46 @@ def _drawer(world: _World, rng: np.random.Generator, variant: str, kept: dict[st
                    "front_visible": float(sees_front)}
 
 
-_SAMPLERS: dict[str, Sampler] = {"pouring": _pouring, "wiping": _wiping, "drawer": _drawer}
+# ---------------------------------------------------------------------------- cereal
+CEREAL_POURS = (("cereal_box", "bowl"), ("milk_bottle", "bowl"), ("milk_bottle", "cup"))
+"""The pours the cereal scene's goal hypotheses need (sim/scenes/cereal.goals)."""
+
+
+def _cereal(world: _World, rng: np.random.Generator, variant: str, kept: dict[str, float]) -> Any:
+    spec = ranges("cereal", variant)
+    kb = world.kb
+    names = ("cereal_box", "milk_bottle", "bowl", "cup")
+    mirror = -1.0 if variant == "box-right" else 1.0
+    swap = {"cereal_box": "milk_bottle", "milk_bottle": "cereal_box"} if mirror < 0 else {}
+    poses = {}
+    for name in names:
+        home = kb.pose(swap.get(name, name))[:3, 3]
+        if mirror < 0 and name in ("bowl", "cup"):
+            home = home * np.array([1.0, -1.0, 1.0])
+        x, y = (home[i] + _uniform(rng, (-spec["jitter"], spec["jitter"])) for i in (0, 1))
+        poses[name] = _rounded((x, y, float(home[2]), 0.0))
+    placed = {name: pose_at(*poses[name]) for name in names}
+    fps = [world.footprint(name, placed[name]) for name in names]
+    if not all(world.on_support(fp, "desk") for fp in fps):
+        return None
+    if not world.clear(fps, list(names), "desk") or not world.clear_of_arm_at_start(fps):
+        return None
+    for source, target in CEREAL_POURS:
+        key, path = pouring_frames(kb, placed[source], placed[target], world.base, source, target,
+                                   place=placed[source])
+        if not world.reachable(key, [path]):
+            return None
+    return poses, {"mirrored": float(mirror < 0)}
+
+
+def placement_for_scene(scene: str, trial_seed: int, placement_set: str = DEFAULT_SET) -> Placement | None:
+    """The placement of a ``--goal`` trial in ``scene`` (None: a scene without placements, run
+    as it stands; :data:`~.placement_conditions.SCENE_FAMILY`)."""
+    family = SCENE_FAMILY.get(scene)
+    if family is None:
+        return None
+    names = conditions(family, placement_set_named(placement_set))
+    return _cached_placement(family, int(trial_seed), names[int(trial_seed) % len(names)])
+
+
+_SAMPLERS: dict[str, Sampler] = {"pouring": _pouring, "wiping": _wiping, "drawer": _drawer, "cereal": _cereal}

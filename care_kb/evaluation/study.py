@@ -49,6 +49,13 @@ EXTRA_STUDIES: dict[str, str] = {"inference": "care_kb.evaluation.inference"}
 them (it exposes ``run(config) -> ExtraResult``)."""
 QUICK_TASKS: tuple[str, ...] = ("drawer", "pick-place")
 QUICK_TIME_LIMIT = 45.0
+GOAL_WORLD = "pouring"
+"""The world of ``--goal`` trials when ``--world`` names none."""
+GOAL_SECONDS_PER_ACTION = 30.0
+"""A goal trial's time limit: this many simulated seconds per action of the person's plan
+(and one more for the hand's retreat), at least :data:`GOAL_MIN_SECONDS`: about twice what a
+careful person's shared-mode pick or pour takes."""
+GOAL_MIN_SECONDS = 60.0
 EXPECTED_WALL: dict[str, float] = {"wipe": 4.0, "pour": 3.0, "pick-place": 1.5, "drawer": 1.0}
 """Relative cost of a trial, to start the longest first (it only balances the workers)."""
 
@@ -71,6 +78,12 @@ class StudyConfig:
     """A Ray cluster to join (None: Ray on this machine)."""
     sweep: tuple[Point, ...] = ()
     """The grid of a ``--sweep`` file (:mod:`.sweep`): every trial at every point."""
+    goals: tuple[str, ...] = ()
+    """``--goal`` trials (:mod:`.goal_trials`): PDDL goals, each also a name in ``tasks``."""
+    world: str = GOAL_WORLD
+    """The world of the goal trials: a built-in scene or a world file (``--world``)."""
+    hypotheses: tuple[str, ...] = ()
+    """Goal hypotheses every trial's session recognizes (``--goals FILE``; empty: none)."""
 
     @property
     def operator(self) -> OperatorModel:
@@ -101,6 +114,9 @@ class StudyConfig:
             "quick": self.quick,
             "trial_seeds": f"{self.seed}*1000 + index",
             "sweep": [[list(kv) for kv in point] for point in self.sweep],
+            "goals": list(self.goals),
+            "world": self.world,
+            "hypotheses": list(self.hypotheses),
         }
 
 
@@ -123,6 +139,20 @@ def parse_list(text: str, valid: Sequence[str], what: str) -> tuple[str, ...]:
             f"--{what}: unknown {', '.join(repr(b) for b in bad)}; expected among: {', '.join(valid)}"
         )
     return tuple(dict.fromkeys(items))
+
+
+def goal_time_limit(world: str, goal: str) -> float:
+    """The time limit of ``goal``'s trials (:data:`GOAL_SECONDS_PER_ACTION`), planning it in
+    ``world`` now: a goal with no plan, or that the judge cannot read, fails before any trial."""
+    from care_kb.control.goal_task import goal_plan
+
+    from .goal_judge import goal_judge
+    from .goal_trials import open_world
+
+    kb, _ = open_world(world)
+    literals, steps = goal_plan(kb, goal)
+    goal_judge(kb, literals, steps)
+    return max(GOAL_MIN_SECONDS, GOAL_SECONDS_PER_ACTION * (len(steps) + 1))
 
 
 def trial_seed(seed: int, index: int) -> int:
@@ -153,6 +183,9 @@ def trial_specs(config: StudyConfig) -> list[TrialSpec]:
             family=op.name,
             placements=config.placements,
             point=point,
+            goal=task if task in config.goals else "",
+            world=config.world if task in config.goals else "",
+            hypotheses=config.hypotheses,
         )
         for point in (config.sweep or ((),))
         for op in config.operators

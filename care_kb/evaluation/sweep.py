@@ -14,6 +14,9 @@ combination (the grid's *points*), each with all its trials:
     [placements]      # placement conditions by name (care_kb.evaluation.placement_conditions)
     condition = ["far-bowl-front", "near-bowl-behind"]
 
+    [goals]           # with --goals: the plan prior's weight (nats; 0: recognition without it)
+    plan_prior_weight = [0.0, 1.0]
+
 An operator value replaces that field of every family's person (drawn per trial as usual); an
 assistance value goes to the session's controller; a condition fixes the trial's placement
 condition (the trial seed still draws the placement within it). Every trial of a point keeps
@@ -42,7 +45,7 @@ from care_kb.inference.posterior import PosteriorParams
 
 Point = tuple[tuple[str, Any], ...]
 """One combination: ``(("operator.direction_noise", 0.25), ("assistance.engage", 0.6), …)``."""
-SECTIONS = ("operator", "assistance", "placements")
+SECTIONS = ("operator", "assistance", "placements", "goals")
 MAX_POINTS = 200
 
 
@@ -51,6 +54,8 @@ def _known(section: str) -> set[str]:
         return {f.name for f in fields(OperatorParams)}
     if section == "assistance":
         return {f.name for f in fields(PosteriorParams)} | {f.name for f in fields(ArbitrationParams)}
+    if section == "goals":
+        return {"plan_prior_weight"}
     return {"condition"}
 
 
@@ -78,11 +83,13 @@ def load_sweep(path: Path) -> tuple[Point, ...]:
                 raise UserError(f"--sweep {path}: [{section}] {key}: expected {what}, got {bad[0]!r}")
             axes.append([(f"{section}.{key}", v) for v in dict.fromkeys(values)])
     if not axes:
-        raise UserError(f"--sweep {path}: sweeps nothing (give [operator], [assistance] or [placements])")
+        raise UserError(f"--sweep {path}: sweeps nothing (give [operator], [assistance], [placements] "
+                        "or [goals])")
     points = tuple(tuple(p) for p in itertools.product(*axes))
     if len(points) > MAX_POINTS:
         raise UserError(f"--sweep {path}: {len(points)} combinations; at most {MAX_POINTS}")
     for point in points:
+        plan_prior_weight(point)
         assistance(point)  # an impossible threshold combination is refused before a trial runs
     return points
 
@@ -105,6 +112,16 @@ def operator_overrides(point: Point) -> dict[str, float]:
 
 def condition(point: Point) -> str | None:
     return next((str(v) for k, v in point if k == "placements.condition"), None)
+
+
+def plan_prior_weight(point: Point) -> float:
+    """The plan prior's weight a point sets (``goals.PLAN_PRIOR_WEIGHT`` when it sets none)."""
+    from care_kb.control.goals import PLAN_PRIOR_WEIGHT
+
+    value = next((float(v) for k, v in point if k == "goals.plan_prior_weight"), PLAN_PRIOR_WEIGHT)
+    if value < 0:
+        raise UserError(f"--sweep: {label(point)}: plan_prior_weight expected a number >= 0")
+    return value
 
 
 def assistance(point: Point) -> tuple[PosteriorParams | None, ArbitrationParams | None]:

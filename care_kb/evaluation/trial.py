@@ -20,10 +20,11 @@ from care_kb.control.tasks import Task, task
 from care_kb.devices.scripted import OperatorParams, ScriptedOperator
 from care_kb.kb import KnowledgeBase
 
+from .goal_trials import ActionAccuracy, goal_trial
 from .operator import OperatorModel, make_operator
-from .outcomes import judge_for
+from .outcomes import Judge, judge_for
 from .placements import apply, placement_for
-from .sweep import Point, assistance, condition, label
+from .sweep import Point, assistance, condition, label, plan_prior_weight
 
 TrialKey = tuple[str, str, str, int, str]
 """A trial's identity in a study: operator family, task, mode, index, sweep point."""
@@ -48,6 +49,12 @@ class TrialSpec:
     """The placement set the trial's condition comes from (``placement_conditions``)."""
     point: Point = ()
     """The sweep's point this trial runs at (:mod:`.sweep`; empty: no sweep)."""
+    goal: str = ""
+    """A goal trial's PDDL goal (``--goal``; :mod:`.goal_trials`); ``task`` is then its label."""
+    world: str = ""
+    """A goal trial's world: a built-in scene or a world file."""
+    hypotheses: tuple[str, ...] = ()
+    """Goal hypotheses the session recognizes (``--goals``; empty: no goal recognition)."""
 
     @property
     def key(self) -> TrialKey:
@@ -87,6 +94,8 @@ class TrialResult:
     """The sweep's point (:func:`.sweep.label`; empty: no sweep) …"""
     sweep: dict[str, Any] = field(default_factory=dict)
     """… and its values by parameter (``operator.direction_noise``: 0.25, …)."""
+    inference: dict[str, Any] = field(default_factory=dict)
+    """A shared-mode goal trial's action-inference accuracy (``goal_trials.ActionAccuracy``)."""
 
     @property
     def key(self) -> TrialKey:
@@ -113,12 +122,23 @@ def _world(the_task: Task, spec: TrialSpec) -> tuple[KnowledgeBase, dict[str, An
 def run_trial(spec: TrialSpec) -> TrialResult:
     """Run one trial to success or its time limit (or until the operator has nothing left)."""
     started, cpu_started = time.perf_counter(), time.process_time()
-    the_task = task(spec.task)
-    kb, placement, variant = _world(the_task, spec)
-    # The operator and the judge are built from the world before the session exists: they
-    # cannot see the controller, only the KB's scene and, during the trial, observations.
-    device = make_operator(the_task, spec.mode, kb, OperatorModel(spec.operator), spec.seed)
-    judge = judge_for(spec.task, kb)
+    accuracy: ActionAccuracy | None = None
+    judge: Judge
+    if spec.goal:
+        built = goal_trial(spec.world, spec.goal, spec.mode, spec.seed, spec.operator, spec.placements)
+        kb, placement, variant = built.kb, built.placement, built.variant
+        device, judge = built.device, built.judge
+        the_task = Task(spec.task, built.scene, f"reach {spec.goal}", lambda _: [], judge)
+        person = device
+        if isinstance(person, ScriptedOperator) and spec.mode == "shared":
+            accuracy = ActionAccuracy(built.truth, lambda: person.current_index)
+    else:
+        the_task = task(spec.task)
+        kb, placement, variant = _world(the_task, spec)
+        # The operator and the judge are built from the world before the session exists: they
+        # cannot see the controller, only the KB's scene and, during the trial, observations.
+        device = make_operator(the_task, spec.mode, kb, OperatorModel(spec.operator), spec.seed)
+        judge = judge_for(spec.task, kb)
     judged = Task(the_task.name, the_task.scene, the_task.description, the_task.subgoals, judge)
     command: list[list[float]] = []
     executed: list[list[float]] = []
@@ -130,14 +150,18 @@ def run_trial(spec: TrialSpec) -> TrialResult:
             command.append([round(float(v), 4) for v in report.command[:3]])
             executed.append([round(float(v), 4) for v in report.ee_pose[:3, 3]])
         steps += 1
+        if accuracy is not None:
+            accuracy(report)
 
     posterior, arbitration = assistance(spec.point)
     session = Session(kb, mode=spec.mode, seed=spec.seed, name=the_task.scene, posterior=posterior,
-                      arbitration=arbitration)
+                      arbitration=arbitration, goals=spec.hypotheses or None,
+                      plan_prior_weight=plan_prior_weight(spec.point))
     try:
         summary = run(session, judged, device, seconds=spec.time_limit, dt=DT,
-                      on_step=record if spec.record_path else None)
-        kb_success = bool(the_task.success(session.world, session.sim))
+                      on_step=record if spec.record_path or accuracy is not None else None)
+        # a goal trial's own check is its judge (the KB's facts are not written in direct mode)
+        kb_success = summary.success if spec.goal else bool(the_task.success(session.world, session.sim))
     finally:
         session.close()
     history = device.history if isinstance(device, ScriptedOperator) else []
@@ -159,6 +183,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         operator=spec.family,
         point=label(spec.point),
         sweep=dict(spec.point),
+        inference=accuracy.to_dict() if accuracy is not None else {},
     )
 
 

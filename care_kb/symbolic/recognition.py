@@ -192,9 +192,19 @@ class Recognizer:
         observed one on its optimal plan that embeds the observations (the first action if
         nothing was observed), weighted by the goal's probability; a goal already reached
         adds nothing. Action texts as ``(name arg …)``."""
+        out: dict[str, float] = {}
+        for p, rest in self.plans_ahead(recognition):
+            text = str(rest[0])
+            out[text] = out.get(text, 0.0) + p
+        return out
+
+    def plans_ahead(self, recognition: Recognition) -> list[tuple[float, tuple[Observation, ...]]]:
+        """Per goal of probability > 0 that is not reached yet: its probability and the rest of
+        its optimal plan after the last observed action (the observation copies named as the
+        actions they copy), most probable first."""
         obs = recognition.observations
         n = len(obs)
-        out: dict[str, float] = {}
+        out: list[tuple[float, tuple[Observation, ...]]] = []
         for index, hypothesis in enumerate(self.hypotheses):
             p = next((g.probability for g in recognition.goals if g.goal == hypothesis.text), 0.0)
             plan = self._plans.get((index, obs)) if p > 0 else None
@@ -202,11 +212,11 @@ class Recognizer:
                 continue
             last = max((i for i, step in enumerate(plan) if step.action.startswith(f"observed_{n - 1}_")),
                        default=-1) if n else -1
-            if last + 1 < len(plan):
-                step = plan[last + 1]
-                text = str(Observation(step.action.split("_", 2)[2], step.args)
-                           if step.action.startswith("observed_") else step)
-                out[text] = out.get(text, 0.0) + p
+            rest = tuple(Observation(step.action.split("_", 2)[2], step.args)
+                         if step.action.startswith("observed_") else step for step in plan[last + 1:])
+            if rest:
+                out.append((p, rest))
+        out.sort(key=lambda item: -item[0])
         return out
 
     # --------------------------------------------------------------------- planning

@@ -113,15 +113,17 @@ def _arm_base(ctx: ActivityContext) -> Array:
 def preferred_ring(ctx: ActivityContext, obj: ObjectArg, point: Any, here: Array
                    ) -> tuple[Ring | None, Array]:
     """The ring of spots preferred for putting ``obj`` down (``care_kb.activity.spot_reach``)
-    at the support's height under ``here``, and the arm's base; cached per height and heading."""
+    at the support's height under ``here``, and the arm's base; cached per height, heading and
+    the next action the likely plan does with it (``ctx.next_use``, from the goal posterior)."""
     base = _arm_base(ctx)
     z = round(float(as_point(point, ctx, here)[2]), 3)
-    frames = ctx.class_data(obj.name, "spot_frames", lambda: spot_frames_of(ctx.kb, obj.name))
+    use = ctx.next_use.get(obj.name)  # the likely plan's next action with it (None: no plan)
+    frames = ctx.class_data(obj.name, f"spot_frames:{use}", lambda: spot_frames_of(ctx.kb, obj.name, use))
     heading = 0.0
     if not frames.symmetric:
         bearing = math.atan2(here[1] - base[1, 3], here[0] - base[0, 3])
         heading = round((yaw_of(ctx.pose(obj.name)) - bearing) / HEADING_BUCKET) * HEADING_BUCKET
-    ring = ctx.class_data(obj.name, f"spot_ring:{z}:{heading:.3f}",
+    ring = ctx.class_data(obj.name, f"spot_ring:{z}:{heading:.3f}:{frames.tag}",
                           lambda: ring_for(frames, str(ctx.kb_class_of(obj.name)), base, z, heading))
     return ring, base
 

@@ -104,3 +104,28 @@ def test_the_session_hands_the_plan_prior_to_the_intention_posterior() -> None:
         without = posterior.belief_of(candidates)
         pick = next(a for a in with_prior.actions if str(a) == "(pick bottle desk robot_arm)")
         assert with_prior.probability(pick) > without.probability(pick)
+
+
+def test_the_put_down_hears_the_next_use_of_each_object_on_the_likely_plan() -> None:
+    """The bowl in hand, the goal water in it: the likely plan puts the bowl down, takes the
+    bottle, pours into the bowl — so the bowl's next use after its put-down is that pour."""
+    from care_kb.kb.holding import put_in_hand
+
+    kb = KnowledgeBase.from_scene("pouring")
+    bowl = kb.pose("bowl")
+    bowl[2, 3] += 0.15
+    put_in_hand(kb, "bowl", bowl)
+    watch = GoalWatch(kb, ["(filled bowl water)", "(on bowl desk)"])
+    off = GoalWatch(kb, ["(filled bowl water)"], weight=0.0)
+    try:
+        watch.flush()
+        off.flush()
+        uses = watch.next_uses()
+        assert uses["bowl"] == ("pour", ("bottle", "bowl", "water", "robot_arm"))
+        assert uses["bottle"] == ("pick", ("bottle", "desk", "robot_arm"))
+        assert off.next_uses() == {} and off.plan_prior() == {}  # weight 0: the goals inform nothing
+    finally:
+        watch.close()
+        off.close()
+    with pytest.raises(UserError, match="plan prior weight"):
+        GoalWatch(kb, ["(filled bowl water)"], weight=-1.0)

@@ -137,3 +137,57 @@ def test_a_put_down_at_the_edge_of_reach_is_shifted_inward_and_a_reachable_one_i
     inside = 0.5 * (ring.inner + ring.outer)
     r, bearing = _polar(_put_down(inside))
     assert (r, bearing) == pytest.approx((inside, BEARING), abs=1e-9)
+
+
+# ------------------------------------------------------------ the likely plan decides
+MILK_INTO_BOWL = ("pour", ("milk_bottle", "bowl", "milk", "robot_arm"))
+BOWL_AGAIN = ("pick", ("bowl", "desk", "robot_arm"))
+
+
+def _bowl_put_down(r: float, next_use: tuple[str, tuple[str, ...]] | None, steps: int = 40) -> float:
+    """Where (radius) the bowl of the cereal scene, held 7 cm above the desk at radius ``r``
+    straight out from the base, is let go after a straight-down command of 2 mm a step, with
+    ``next_use`` the likely plan's next action on it (the session sets ``ctx.next_use``)."""
+    from care_kb.kb import KnowledgeBase
+
+    kb = KnowledgeBase.from_scene("cereal")
+    view = holding(kb, "bowl", translation([r, 0.0, 0.79]), kb.grasps("bowl")[0].frame)
+    runner, ctx = runner_for(kb, "place", ("bowl", "desk", "robot_arm"), view)
+    if next_use is not None:
+        ctx.next_use = {"bowl": next_use}
+    results = drive(runner, view, along([0, 0, -1], 0.002), steps)
+    assert results[-1].done and view.held() is None
+    p = view.pose("bowl")[:3, 3]
+    return float(np.hypot(p[0], p[1]))
+
+
+def test_the_plans_next_action_on_the_bowl_decides_its_ring() -> None:
+    from care_kb.kb import KnowledgeBase
+
+    kb = KnowledgeBase.from_scene("cereal")
+    base = kb.pose("robot_arm")
+    rings = {use: ring_for(spot_frames_of(kb, "bowl", use), "Bowl", base, 0.72, 0.0)
+             for use in (None, BOWL_AGAIN, MILK_INTO_BOWL)}
+    again, pour, both = rings[BOWL_AGAIN], rings[MILK_INTO_BOWL], rings[None]
+    assert again is not None and pour is not None and both is not None
+    assert not spot_frames_of(kb, "bowl", MILK_INTO_BOWL).regrasp  # the pour alone
+    # no plan: a spot must serve the grasp and a pour; either alone asks less (the ring is wider)
+    assert again.inner <= both.inner and pour.outer > both.outer
+    # the milk bottle tilted over the bowl reaches further out than the bowl's own rim grasp
+    assert pour.outer > again.outer + 0.03
+
+
+def test_a_spot_past_the_regrasp_ring_is_kept_when_the_plan_pours_into_it_next() -> None:
+    from care_kb.kb import KnowledgeBase
+
+    kb = KnowledgeBase.from_scene("cereal")
+    base = kb.pose("robot_arm")
+    again = ring_for(spot_frames_of(kb, "bowl", BOWL_AGAIN), "Bowl", base, 0.72, 0.0)
+    pour = ring_for(spot_frames_of(kb, "bowl", MILK_INTO_BOWL), "Bowl", base, 0.72, 0.0)
+    assert again is not None and pour is not None
+    r = again.outer + 0.01  # past the re-grasp's band, inside the pour's
+    assert pour.band()[0] < r < pour.band()[1]
+    # taken again next: drawn in to the band's edge (25 mm, of up to 34 mm the command allows)
+    assert _bowl_put_down(r, BOWL_AGAIN) == pytest.approx(again.band()[1], abs=1e-6)
+    # poured into next: left where the person puts it
+    assert _bowl_put_down(r, MILK_INTO_BOWL) == pytest.approx(r, abs=1e-9)

@@ -4,6 +4,7 @@ the simulated person, judged by the goal holding in the world; what it cannot do
 from __future__ import annotations
 
 import pytest
+from readme_mug import home, kitchen_with_mug  # noqa: F401  (home: a fixture)
 
 from care_kb.control.goal_task import goal_task
 from care_kb.errors import UserError
@@ -52,33 +53,12 @@ def test_teleop_refuses_a_goal_with_a_task_or_in_direct_mode(args: list[str], me
     assert len(err) == 1 and message in err[0]
 
 
-@pytest.fixture
-def home(tmp_path, monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
-    from care_kb.kb import loading
-
-    monkeypatch.setenv("CARE_KB_HOME", str(tmp_path / "home"))
-    loading.reset_static()
-    yield tmp_path / "home"
-    loading.reset_static()
-
-
-def test_the_readmes_mug_added_as_data_only_is_poured_into_by_goal(home, tmp_path,  # type: ignore[no-untyped-def]
+@pytest.mark.usefixtures("home")
+def test_the_readmes_mug_added_as_data_only_is_poured_into_by_goal(tmp_path,  # type: ignore[no-untyped-def]
                                                                  capsys: pytest.CaptureFixture[str]) -> None:
     """The README's class example, as written, through `care-kb classes add` and `objects add`:
     no Python; then a goal on it, planned and carried out by the simulated person."""
-    from pathlib import Path
-
-    from care_kb.cli.main import main
-
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
-    start = readme.index("```turtle\n@prefix care:") + len("```turtle\n")
-    mug = tmp_path / "mug.ttl"
-    mug.write_text(readme[start:readme.index("```", start)])
-    world = tmp_path / "kitchen.ttl"
-    assert main(["classes", "add", str(mug)]) == 0
-    assert main(["world", "new", str(world), "--scene", "pouring"]) == 0
-    assert main(["objects", "add", "mug", "--class", "Mug", "--at", "0.70,0.32,0.72",
-                 "--world", str(world)]) == 0
+    world = kitchen_with_mug(tmp_path)
     kb = KnowledgeBase.from_file(world)
     task = goal_task(kb, "(filled mug water)")
     assert "(pour bottle mug water robot_arm)" in task.description

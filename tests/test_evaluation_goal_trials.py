@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
+from readme_mug import home, kitchen_with_mug  # noqa: F401  (home: a fixture)
 
 from care_kb import Session
 from care_kb.cli.main import main
@@ -91,10 +92,10 @@ def test_the_cereal_placements_keep_every_pour_reachable_and_both_conditions_com
         assert placement is not None
         seen.add(placement.variant)
         assert set(placement.poses) == {"cereal_box", "milk_bottle", "bowl", "cup"}
-        home = KnowledgeBase.from_scene("cereal")
+        scene = KnowledgeBase.from_scene("cereal")
         mirror = -1.0 if placement.variant == "box-right" else 1.0
         for name, (x, y, _, _) in placement.poses.items():
-            start = home.pose({"cereal_box": "milk_bottle", "milk_bottle": "cereal_box"}.get(name, name)
+            start = scene.pose({"cereal_box": "milk_bottle", "milk_bottle": "cereal_box"}.get(name, name)
                               if mirror < 0 else name)
             y0 = start[1, 3] if name in ("cereal_box", "milk_bottle") else mirror * start[1, 3]
             assert abs(x - start[0, 3]) <= 0.04 + 1e-9 and abs(y - y0) <= 0.04 + 1e-9
@@ -134,29 +135,12 @@ def test_bad_goal_studies_are_refused_in_one_line_before_any_trial(
     assert not out.exists()
 
 
-@pytest.fixture
-def home(tmp_path, monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
-    from care_kb.kb import loading
-
-    monkeypatch.setenv("CARE_KB_HOME", str(tmp_path / "home"))
-    loading.reset_static()
-    yield tmp_path / "home"
-    loading.reset_static()
-
-
-def test_a_class_added_as_data_is_poured_into_by_goal_in_both_modes_of_the_study(  # type: ignore[no-untyped-def]
-        home, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.usefixtures("home")
+def test_a_class_added_as_data_is_poured_into_by_goal_in_both_modes_of_the_study(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """The README's mug, through `care-kb classes add` and `objects add` only (no Python), then a
     study of a goal on it in shared and direct mode: planned, carried out, judged by the world."""
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
-    start = readme.index("```turtle\n@prefix care:") + len("```turtle\n")
-    mug = tmp_path / "mug.ttl"
-    mug.write_text(readme[start:readme.index("```", start)])
-    world = tmp_path / "kitchen.ttl"
-    assert main(["classes", "add", str(mug)]) == 0
-    assert main(["world", "new", str(world), "--scene", "pouring"]) == 0
-    assert main(["objects", "add", "mug", "--class", "Mug", "--at", "0.70,0.32,0.72",
-                 "--world", str(world)]) == 0
+    world = kitchen_with_mug(tmp_path)
     capsys.readouterr()
     out = tmp_path / "study"
     assert main(["eval", "--goal", "(filled mug water)", "--world", str(world), "--modes", "shared,direct",

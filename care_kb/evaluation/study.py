@@ -227,7 +227,9 @@ def run_study(config: StudyConfig, progress: Progress | None = None,
     specs = trial_specs(config)
     order = {spec.key: i for i, spec in enumerate(specs)}
     todo = [s for s in specs if record is None or record.pending(s.key)]
-    queue = sorted(todo, key=lambda s: -EXPECTED_WALL.get(s.task, 1.0) * s.time_limit)
+    # the longest first; then by trial index, so that a sweep's points (and the families and
+    # modes) of one trial seed run together: an interrupted sweep leaves whole pairs
+    queue = sorted(todo, key=lambda s: (-EXPECTED_WALL.get(s.task, 1.0) * s.time_limit, s.index))
     results: list[TrialResult] = [] if record is None else [r for k, r in record.done.items() if k in order]
     errors: list[str] = []
 

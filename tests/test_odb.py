@@ -93,7 +93,9 @@ def test_every_class_has_a_pddl_type_and_descends_from_object_or_content(kb: Kno
     for cls in kb.graph.subjects(RDFS.subClassOf, None):
         chain = kb.class_chain(cls)
         assert CARE.Object in chain or CARE.Content in chain, cls
-        assert kb.graph.value(cls, CARE.pddlType) is not None, cls
+        # its own PDDL type or, for a class that only refines one (the cereal box, a Bottle;
+        # a class added by `care-kb classes add`), its nearest superclass's
+        assert any(kb.graph.value(c, CARE.pddlType) is not None for c in chain), cls
 
 
 def test_properties_declare_units_for_lengths(kb: KnowledgeBase) -> None:

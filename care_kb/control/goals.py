@@ -12,8 +12,11 @@ The goals inform the intention posterior too: the actions that come next on the 
 to the probable goals get a **plan prior** of up to :data:`PLAN_PRIOR_WEIGHT` nats
 (:meth:`~care_kb.symbolic.recognition.Recognizer.next_actions`, weighted by each goal's
 probability): after the bottle is picked with pouring the likely goal, pouring outweighs
-setting the bottle down where the hand's motion cannot tell them apart yet. Only when the
-session was given goals.
+setting the bottle down where the hand's motion cannot tell them apart yet. And they inform
+the put-down (:meth:`GoalWatch.next_uses`): per object, the next action on the most probable
+goal's plan that uses it, from which the place activity keeps the spot reachable
+(``care_kb.activity.spot_reach``). Only when the session was given goals; weight 0 hands on
+neither (the study's arm without them).
 """
 
 from __future__ import annotations
@@ -29,8 +32,11 @@ from care_kb.symbolic.recognition_problems import kb_observation, kb_recognizer
 
 PLAN_PRIOR_WEIGHT = 1.0
 """Nats added to the log-prior of an action that is next on the plan to a goal of probability 1
-(≈ 2.7×; the proximity term gives 0.5 nats per 10 cm). Not tuned yet: a held-out study of the
-goal prior is issue 20's item 4."""
+(≈ 2.7×; the proximity term gives 0.5 nats per 10 cm). Not tuned. Measured (issue 20, item 4;
+BENCHMARKS.md, "Plans that help?"): on held-out seed 1004 in the cereal scene it changes
+action-inference accuracy by +0.006 (95 % −0.025…+0.037) and completion time by −0.03 s
+against weight 0 — no measurable help: the command history's evidence (150 nats per metre of
+relative progress) outweighs it within millimetres."""
 
 
 class GoalWatch:

@@ -158,3 +158,43 @@ def test_a_class_added_as_data_is_poured_into_by_goal_in_both_modes_of_the_study
     shared = trials[0]
     assert "(pour bottle mug water robot_arm)" in shared["completed"]
     assert shared["inference"]["steps"] > 0 and trials[1]["inference"] == {}
+
+
+# ------------------------------------------------------------------ the paired comparison
+def _trial(seed: int, weight: float, accuracy: float, seconds: float, success: bool = True,
+           family: str = "careful") -> dict:  # type: ignore[type-arg]
+    return {"operator": family, "task": "(filled bowl cereal)", "mode": "shared", "seed": seed,
+            "sweep": {"goals.plan_prior_weight": weight}, "success": success, "seconds": seconds,
+            "inference": {"accuracy": accuracy}}
+
+
+def test_the_arms_are_paired_by_trial_seed_with_t_intervals_checked_by_hand() -> None:
+    from care_kb.evaluation.paired import rows, t_interval
+
+    # differences 0.1, 0.2, 0.3: mean 0.2, s = 0.1, t(0.975, 2) = 4.303 → 0.2 ± 0.2484
+    low, high = t_interval([0.1, 0.2, 0.3])  # type: ignore[misc]
+    assert (low, high) == pytest.approx((0.2 - 0.24843, 0.2 + 0.24843), abs=1e-4)
+    assert t_interval([0.5]) is None
+    trials = [_trial(1, 0.0, 0.5, 30.0), _trial(1, 1.0, 0.6, 28.0),
+              _trial(2, 1.0, 0.9, 20.0), _trial(2, 0.0, 0.7, 25.0),     # order does not matter
+              _trial(3, 0.0, 0.6, 40.0), _trial(3, 1.0, 0.9, 90.0, success=False),
+              _trial(4, 0.0, 0.6, 40.0)]                                 # unpaired: left out
+    row = rows(trials)[0]
+    assert (row["pairs"], row["accuracy_low"], row["accuracy_high"]) == (3, 0.6, 0.8)
+    assert row["accuracy_diff"] == pytest.approx(0.2) and row["accuracy_diff_ci"] == pytest.approx(
+        [round(0.2 - 0.24843, 4), round(0.2 + 0.24843, 4)], abs=1e-4)
+    # time: only the pairs that succeeded in both arms (seeds 1, 2): −2 and −5 s
+    assert (row["time_pairs"], row["time_diff_s"]) == (2, -3.5)
+    assert (row["successes_low"], row["successes_high"]) == (3, 2)
+    assert row["median_s_low"] == 27.5 and row["median_s_high"] == 24.0
+
+
+def test_the_comparison_refuses_a_study_without_two_arms(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    from care_kb.evaluation.paired import main as paired
+
+    results = tmp_path / "results.json"
+    results.write_text(json.dumps({"trials": [_trial(1, 1.0, 0.5, 30.0)]}))
+    assert paired([str(results)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "expected a sweep of two values" in err[0]

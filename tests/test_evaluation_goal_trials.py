@@ -17,7 +17,8 @@ from care_kb.control.report import IntentionReport, StepReport
 from care_kb.errors import UserError
 from care_kb.evaluation.goal_judge import goal_judge
 from care_kb.evaluation.goal_trials import ActionAccuracy, goal_trial, step_truth
-from care_kb.evaluation.placements import CEREAL_POURS, placement_for_scene
+from care_kb.evaluation.placement_sampling import CEREAL_POURS
+from care_kb.evaluation.placements import placement_for_scene
 from care_kb.kb import CARE, KnowledgeBase
 
 PICK = "(pick cereal_box desk robot_arm)"

@@ -105,7 +105,7 @@ WIDE_WIPING: dict[str, Any] = {
     # axis at a bearing from which the glass is turned facing_deg from facing the arm; the wiper
     # within 45° of the window's heading (shared mode carries it to the glass as it was picked);
     # the window in the half of the table its glass faces. The turn is drawn once per placement
-    # (placements._wiping), the rest until the arm reaches it.
+    # (placement_sampling._wiping), the rest until the arm reaches it.
     "wide-window-ccw-45-90": {"window_yaw_deg": (45.0, 90.0), "pane_distance": (0.55, 0.85),
                               "facing_deg": (-30.0, 30.0), "max_relative_yaw_deg": 45.0,
                               "window_x": (0.35, 0.75), "window_y": (-0.40, 0.0)},

@@ -215,15 +215,17 @@ class Executor:
         """``n`` physics steps of ``time_step`` seconds."""
         if n < 0:
             raise ValueError(f"step count must be ≥ 0, got {n}")
-        arm = self.scene.arm
+        arm, kinematic = self.scene.arm, self.mode == "kinematic"
         n = int(n)
         for i in range(n):
-            if self.mode == "kinematic":
+            if kinematic:  # the arm (and what it holds) where its sweep is at this step
                 arm.sweep(i, n, self.time_step)
                 self.hand.follow(self.mode)
             p.stepSimulation(physicsClientId=self.client)
-            if self.mode == "kinematic" and i == n - 1:
-                arm.enforce()
+            if not kinematic:
+                self.hand.follow(self.mode)
+        if kinematic and n:  # at rest on the targets (the next sweep starts there)
+            arm.enforce()
             self.hand.follow(self.mode)
 
     def advance(self, dt: float) -> None:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from care_kb.control.sight import far_end, near_end, visible_centre, visible_top
+from care_kb.control.sight import far_end, line_up_point, near_end, visible_centre, visible_top
 from care_kb.devices.base import Observation
 from care_kb.devices.scripted import SubGoal
 from care_kb.errors import UserError
@@ -90,15 +90,14 @@ def _object_centre(kb: KnowledgeBase, name: str) -> Callable[[Observation], Arra
 def in_front_of(kb: KnowledgeBase, name: str, distance: float = 0.16) -> Callable[[Observation], Array]:
     """A point level with the object's middle, ``distance`` from it toward the arm's base (the
     person's side): a person brings the open hand level with the object before moving in, so
-    that the fingers do not come down on it from above."""
+    that the fingers do not come down on it from above. Where another object stands in that way
+    (a bowl in front of the bottle) they come in from the nearest open side instead
+    (:func:`~care_kb.control.sight.line_up_point`), as they see the objects."""
     height = float(visible_centre(kb, name)[2])
-    base = kb.pose(kb.instances(CARE.Manipulator)[0])[:3, 3]
 
     def target(o: Observation) -> Array:
-        p = o.position_of(name)
-        toward = base - p
-        toward[2] = 0.0
-        return p + distance * toward / np.linalg.norm(toward) + np.array([0.0, 0.0, height])
+        seen = {n: np.asarray(T, dtype=float)[:3, 3] for n, T in o.objects.items()}
+        return line_up_point(kb, name, seen, distance, height)
 
     return target
 

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from care_kb.control.goal_task import place_spot
-from care_kb.control.sight import far_end, visible_top
+from care_kb.control.sight import far_end, line_up_point, visible_top
 from care_kb.control.tasks import (
     GLASS,
     PATIENCE,
@@ -127,19 +127,13 @@ def _raised(T: Array, dz: float) -> Array:
     return out
 
 
-def _toward_base(kb: KnowledgeBase, point: Array) -> Array:
-    base = kb.pose(kb.instances(CARE.Manipulator)[0])[:3, 3]
-    d = base - point
-    d[2] = 0.0
-    return np.asarray(d / np.linalg.norm(d))
-
-
 def _pick(kb: KnowledgeBase, name: str) -> tuple[list[DirectGoal], Array]:
     """Line up in front of ``name``, move in, close, lift: the goals and the grasp pose."""
     obj = kb.pose(name)
     grasp_rel = kb.grasps(name)[0].frame
     height = float(grasp_rel[2, 3])
-    in_front = obj[:3, 3] + LINE_UP * _toward_base(kb, obj[:3, 3]) + np.array([0.0, 0.0, height])
+    seen = {o: kb.pose(o)[:3, 3] for o in kb.instances(CARE.Portable)}
+    in_front = line_up_point(kb, name, seen, LINE_UP, height)  # the open side, as in shared mode
     if kb.value(name, CARE.symmetryAxis) is not None:
         grasp = symmetric_grasp(obj, grasp_rel, in_front)
     else:

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from care_kb.control.sight import line_up_point
 from care_kb.control.tasks import pick_place_spot as task_spot
 from care_kb.control.tasks import wipe_path
 from care_kb.geometry import invert, make_pose, pour_axis, rot_z, rotate_about_line, symmetric_grasp
@@ -42,10 +43,8 @@ def pouring_frames(kb: KnowledgeBase, bottle: Array, bowl: Array, base: Array,
     down afterwards (default: pick-place's spot)."""
     grasp_rel = kb.grasps(source)[0].frame
     height = float(grasp_rel[2, 3])
-    toward = base[:3, 3] - bottle[:3, 3]
-    toward[2] = 0.0
-    toward /= np.linalg.norm(toward)
-    in_front = bottle[:3, 3] + 0.16 * toward + np.array([0.0, 0.0, height])
+    # where the person lines up: toward the base, or the open side if the target is in the way
+    in_front = line_up_point(kb, source, {source: bottle[:3, 3], target: bowl[:3, 3]}, 0.16, height)
     grasp = symmetric_grasp(bottle, grasp_rel, in_front)
     pre = make_pose(grasp[:3, :3], in_front)
     lift = lifted(grasp, 0.15)

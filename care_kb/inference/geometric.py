@@ -28,7 +28,7 @@ import numpy.typing as npt
 from rdflib import URIRef
 
 from care_kb.errors import UserError
-from care_kb.geometry import invert, make_pose, pour_axis, rotate_about_line
+from care_kb.geometry import invert, make_pose, pour_axis, rot_z, rotate_about_line
 from care_kb.kb import CARE, WORLD, KnowledgeBase
 from care_kb.kb.namespaces import local_name
 from care_kb.kb.objects import read_pose
@@ -127,8 +127,9 @@ def pour_targets(kb: KnowledgeBase, fact: Fact, frames: Frames = local_frames) -
     """``(pour-frame-reachable src goal)``: the goal's pouring frames, nearest the bottle first.
 
     Each target's point is a pouring frame of the goal (where the bottle's toolframe goes);
-    its end-effector frame holds the bottle, by each of its grasps, tilted by
-    :data:`POUR_TILT` about its toolframe towards the goal.
+    its end-effector frame holds the bottle, by each of its grasps — once it is held, by the
+    grasp the hand took (``care:grip``) — tilted by :data:`POUR_TILT` about its toolframe
+    towards the goal.
     """
     src, goal = fact.args
     goal_pose = kb.pose(goal)
@@ -142,13 +143,22 @@ def pour_targets(kb: KnowledgeBase, fact: Fact, frames: Frames = local_frames) -
     goal_rim = (goal_pose @ g_local.toolframe)[:3, 3]
     targets_world.sort(key=lambda P: float(np.linalg.norm(P[:3, 3] - rim_now)))
     axis = pour_axis(bottle, goal_pose, goal_rim)
+    held = kb.relative_pose(src, CARE.grip)
+    # held: the grasp the hand took it by, about the bottle's own heading; else the class's
+    grasps = s_local.grasps if held is None else (held,)
+    upright = s_local.upright if held is None else rot_z(heading(bottle)) @ s_local.upright
     targets: list[Target] = []
     for P in targets_world:
         p = P[:3, 3]
-        upright_bottle = make_pose(s_local.upright, p - s_local.upright @ tool[:3, 3])
+        upright_bottle = make_pose(upright, p - upright @ tool[:3, 3])
         tilted = rotate_about_line(upright_bottle, p, axis, POUR_TILT)
-        targets.extend(Target(p.copy(), tilted @ G) for G in s_local.grasps)
+        targets.extend(Target(p.copy(), tilted @ G) for G in grasps)
     return targets
+
+
+def heading(T: Array) -> float:
+    """The turn about the vertical of a frame standing (nearly) upright: its x axis's bearing."""
+    return math.atan2(float(T[1, 0]), float(T[0, 0]))
 
 
 def handle_targets(kb: KnowledgeBase, fact: Fact, frames: Frames = local_frames) -> list[Target]:

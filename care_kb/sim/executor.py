@@ -33,7 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from care_kb.errors import ValidationError
-from care_kb.geometry import rotation_angle
+from care_kb.geometry import invert, rotation_angle
 from care_kb.kb import KnowledgeBase, observed
 from care_kb.kb.events import Triple
 from care_kb.robot.kinematics import finger_positions
@@ -310,6 +310,12 @@ class Executor:
     def bound(self) -> str | None:
         """The name of the object the hand holds, if any."""
         return self.hand.bound
+
+    @property
+    def grip(self) -> Array | None:
+        """The hand's frame relative to the held object's, as it took it (None: nothing held)."""
+        binding = self.hand.binding
+        return None if binding is None else invert(binding.ee_to_object)
 
     def bind(self, name: str) -> Binding:
         """Close the fingers on ``name`` and hold it (see :mod:`care_kb.sim.skills`)."""

@@ -31,11 +31,12 @@ from collections.abc import Iterable
 from typing import Any, Protocol
 
 import numpy as np
-from rdflib import RDF, RDFS, BNode, Literal, URIRef
+from rdflib import RDF, RDFS, BNode, Graph, Literal, URIRef
 from rdflib.namespace import XSD
 
 from care_kb.geometry import tilt_angle
 from care_kb.kb import CARE, WORLD, KnowledgeBase
+from care_kb.kb.objects import pose_triples, pose_values, read_pose
 from care_kb.kb.placement import RoiPlane, roi_plane
 from care_kb.sim.liquid import Liquids, Spill
 
@@ -63,6 +64,10 @@ class PhysicalWorld(Protocol):
 
     @property
     def manipulator(self) -> str: ...
+
+    @property
+    def grip(self) -> Array | None:
+        """The hand's frame relative to the held object's (None: nothing held)."""
 
     def object_pose(self, name: str) -> Array: ...
 
@@ -213,8 +218,10 @@ def observed_changes(kb: KnowledgeBase, world: PhysicalWorld, liquids: Liquids |
 
     arm = WORLD[world.manipulator]
     make(arm, CARE.free, Literal(held is None))
+    grip = world.grip
     for name in kb.instances(CARE.Graspable):
         make(WORLD[name], CARE.bound, arm if held == name else None)
+        _grip_changes(g, WORLD[name], grip if held == name else None, add, remove)
     for name in kb.instances(CARE.Portable):
         if poses is not None and name not in poses:
             continue
@@ -240,6 +247,27 @@ def observed_changes(kb: KnowledgeBase, world: PhysicalWorld, liquids: Liquids |
             add.extend(add_spill[0])
             remove.extend(add_spill[1])
     return add, remove
+
+
+GRIP_TOLERANCE = 1e-4
+"""A grip (m, and quaternion components) within this of the KB's is the same grip."""
+
+
+def _grip_changes(g: Graph, iri: URIRef, wanted: Array | None, add: list[Triple],
+                  remove: list[Triple]) -> None:
+    """``iri care:grip [pose]`` made to say ``wanted`` (None: not held, no grip): written once
+    when the hand takes the object (constant while it holds it), removed when it lets go."""
+    nodes = list(g.objects(iri, CARE.grip))
+    if wanted is not None and len(nodes) == 1 and np.allclose(
+            pose_values(read_pose(g, nodes[0])), pose_values(wanted), atol=GRIP_TOLERANCE):
+        return
+    for node in nodes:
+        remove.append((iri, CARE.grip, node))
+        remove.extend(g.triples((node, None, None)))
+    if wanted is not None:
+        node = BNode()
+        add.append((iri, CARE.grip, node))
+        add.extend(pose_triples(node, wanted))
 
 
 def _spill_changes(kb: KnowledgeBase, spill: Spill) -> tuple[list[Triple], list[Triple]]:

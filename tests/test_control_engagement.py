@@ -74,6 +74,25 @@ def test_commitment_needs_the_posterior_sure_and_the_user_moving_toward_it():
         assert not engagement.committed(pick)
 
 
+def test_an_approach_past_its_first_phase_needs_the_user_moving_toward_it():
+    """The prior alone (a hand at rest over the nearer object) does not commit an approach:
+    with no command yet the pick's fixture waits; a little progress toward it commits it; a
+    held object's activity keeps the weaker test (not leaving it)."""
+    with Session.from_scene("pouring", seed=0) as s:
+        engagement = s.controller.engagement
+        pick = _pick_bottle(s)
+        evidence = engagement.posterior.filter.evidence
+        beta = engagement.posterior.params.beta
+        engagement.belief = Belief((pick,), (0.72,))
+        evidence[key_of(pick)] = 0.0  # no command yet
+        assert not engagement.committed(pick, approach=True)
+        assert engagement.committed(pick)  # as a held object's activity would be
+        evidence[key_of(pick)] = beta * COMMIT_PROGRESS * 1.5
+        assert engagement.committed(pick, approach=True)
+        engagement.belief = Belief((pick,), (0.5,))  # not selected: no progress commits it
+        assert not engagement.committed(pick, approach=True)
+
+
 def test_the_reach_watch_yields_only_after_its_time_and_forgets_on_success():
     watch = ReachWatch()
     steps = [watch.failed(i * DT) for i in range(40)]

@@ -178,19 +178,24 @@ class Engagement:
         if runner.latched or runner.pending:
             return False
         elsewhere = selected is not None and key_of(selected) != key_of(active.action)
+        # only while it is itself a candidate: one gone from the feasible set (a geometric
+        # precondition read at the hand's pose — the pour's, mid-pour) leaves the others a
+        # probability of 1 that says nothing of the user (dev 12000: a pour cancelled tilted)
+        if not any(key_of(c.action) == key_of(active.action) for c in candidates):
+            return False
         # first phase: the selection moved off it (to another activity that can engage now, or
         # to none) — the user cancels by heading elsewhere;
         if runner.phase == 1:
-            return (any(key_of(c.action) == key_of(active.action) for c in candidates)
-                    and (selected is None or (elsewhere and self.can_engage(selected))))
+            return selected is None or (elsewhere and self.can_engage(selected))
         # later phases, nothing done yet: only a confident switch (the posterior at the
-        # arbiter's ``full``) to an activity that can engage — the hand passed over the bowl's
-        # rim on its way to the bottle. Not at ``engage``: with the bowl right behind the
-        # bottle the posterior crosses 0.6 to and fro on the way in, and each cancelled fixture
-        # turned the hand (it knocked the bottle over).
+        # arbiter's ``full``) — the hand passed over the bowl's rim on its way to the bottle.
+        # Not at ``engage``: with the bowl right behind the bottle the posterior crosses 0.6 to
+        # and fro on the way in, and each cancelled fixture turned the hand (it knocked the
+        # bottle over). Whether the other activity can engage yet does not matter: the bowl's
+        # fixture kept until the bottle's pick could engage held the hand over the bowl for
+        # 16 s while the person, sure of the bottle by the posterior, headed past it (dev 12003).
         return (elsewhere and selected is not None
-                and belief.probability(selected) >= self.arbiter.params.full
-                and self.can_engage(selected))
+                and belief.probability(selected) >= self.arbiter.params.full)
 
     def can_engage(self, action: GroundAction | None) -> bool:
         return action is not None and self._runner_for(action).runner.ready()
@@ -272,23 +277,31 @@ class Engagement:
         runner = self._runner_for(action).runner
         if runner.releases_in(index):
             return self.may_let_go(action, candidates)
-        return runner.latched or self.committed(action, grasp=runner.binds_in(index))
+        return runner.latched or self.committed(action, grasp=runner.binds_in(index),
+                                                approach=not self._uses(action, self._held()))
 
-    def committed(self, action: GroundAction, grasp: bool = False) -> bool:
+    def committed(self, action: GroundAction, grasp: bool = False, approach: bool = False) -> bool:
         """Whether the posterior selects ``action`` (the arbiter's ``engage``) and the user is
-        not leaving it (:data:`RETREAT_PROGRESS`); for a ``grasp``
+        not leaving it (:data:`RETREAT_PROGRESS`) — on an ``approach`` (the hand not holding
+        the activity's subject: coming in on an object or a handle) whether the user's commands
+        made :data:`COMMIT_PROGRESS` of net progress toward it; for a ``grasp``
         (a phase that binds an object: a discrete step, undone only by a put-down) whether it
-        is sure of it (``full``) and the user's commands made :data:`COMMIT_PROGRESS` of net
-        progress toward it. An action that dropped out of the feasible set while engaged
-        (probability 0) counts as selected."""
+        is sure of it (``full``) and the user's commands made that progress. An action that
+        dropped out of the feasible set while engaged (probability 0) counts as selected.
+
+        The approach's progress: the hand at rest above the bowl at the start of a trial, the
+        prior alone (0.72 for the nearer bowl) put the bowl's pick past its first phase before
+        any command, and its fixture held the hand there while the person headed for the
+        bottle behind it (dev trial 12003). A held object's activities keep the weaker test:
+        carrying the bottle level toward the bowl makes no progress toward its pouring frame."""
         p = self.belief.probability(action)
         params = self.arbiter.params
         if p == 0.0:
             return True
         evidence = self.posterior.filter.evidence.get(key_of(action), 0.0) / self.posterior.params.beta
-        if not grasp:
-            return p >= params.engage and evidence >= -RETREAT_PROGRESS
-        return p >= params.full and evidence >= COMMIT_PROGRESS
+        if grasp:
+            return p >= params.full and evidence >= COMMIT_PROGRESS
+        return p >= params.engage and evidence >= (COMMIT_PROGRESS if approach else -RETREAT_PROGRESS)
 
     def may_let_go(self, action: GroundAction, candidates: list[Candidate]) -> bool:
         """Whether the active put-down may let go of the held object now: at full confidence

@@ -14,7 +14,7 @@ through the view.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -60,8 +60,11 @@ class LiquidReading:
     """m³ poured since the container was last upright"""
     flow: float
     """m³/s pouring out now"""
-    throw: Array | None = None
-    """where the stream lands relative to the lip (world, m), while it flows"""
+    opening: float = 0.0
+    """the mouth's radius (m) the liquid leaves over (the lip is this far from its centre)"""
+    stream_speed: Callable[[float], float] | None = None
+    """the speed (m/s) a stream would leave the lip with at a tilt (rad), the volume as now:
+    0 where nothing would flow (the liquid model's; the pour aims its landing with it)"""
 
 
 class KBWorldView:

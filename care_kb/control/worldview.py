@@ -19,6 +19,7 @@ the constraints, and lets them share the target-grasp answers of that frame.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -101,8 +102,8 @@ class SimWorldView:
         liquids = self.sim.liquids
         if name not in liquids.models:
             return None
-        stream = next((s for s in liquids.streams if s.source == name), None)
         return LiquidReading(
             volume=liquids.volume(name), critical_angle=liquids.critical_angle(name),
             poured=liquids.poured_since_upright(name), flow=liquids.flowing(name),
-            throw=None if stream is None else stream.landing - stream.lip)
+            opening=liquids.models[name].opening,
+            stream_speed=functools.partial(liquids.stream_speed, name))

@@ -2,10 +2,10 @@
 
 Poses are 4×4 homogeneous matrices, quaternions ``[x, y, z, w]``, metres and radians.
 Split by concept: `se3` (poses, rotations, twists), `projections` (lines, planes, circles),
-`grasp` (pick, 4.5.1), `pour` (pouring, 4.5.2), `surface` (wiping ROI, 4.5.3, distance
-points); `_util` has the plain-float 3-vector helpers (`norm3`, `dot3`, `cross3`, `sub3`) that
-the per-step code uses instead of numpy calls. Every public name is re-exported here:
-``from care_kb.geometry import X``.
+`grasp` (pick, 4.5.1), `pour` (pouring, 4.5.2), `stream` (a pour's falling stream), `surface`
+(wiping ROI, 4.5.3, distance points); `_util` has the plain-float 3-vector helpers (`norm3`,
+`dot3`, `cross3`, `sub3`) that the per-step code uses instead of numpy calls. Every public
+name is re-exported here: ``from care_kb.geometry import X``.
 """
 
 from ._util import EPS, Array, cross3, dot3, norm3, perpendicular, sub3
@@ -55,6 +55,7 @@ from .se3 import (
     with_yaw,
     yaw_of,
 )
+from .stream import GRAVITY, landing_at, lip_point, stream_landing
 from .surface import (
     RoiGeometry,
     correct_roi,
@@ -68,6 +69,7 @@ from .surface import (
 __all__ = [
     "EPS",
     "GRASP_ROTATION_WEIGHT",
+    "GRAVITY",
     "WORLD_UP",
     "Array",
     "RoiGeometry",
@@ -85,6 +87,8 @@ __all__ = [
     "interpolated_grasp_point",
     "invert",
     "is_rigid",
+    "landing_at",
+    "lip_point",
     "make_pose",
     "matrix_to_quat",
     "matrix_to_rpy",
@@ -117,6 +121,7 @@ __all__ = [
     "rotation_vector",
     "rpy_to_matrix",
     "signed_distance_to_plane",
+    "stream_landing",
     "sub3",
     "symmetric_grasp",
     "tilt_angle",

@@ -23,9 +23,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from rdflib import Literal, URIRef
 
+from care_kb.geometry.stream import landing_at, lip_point
 from care_kb.kb import CARE, KnowledgeBase
 from care_kb.kb.namespaces import local_name
-from care_kb.sim.vessel import GRAVITY, Vessel, exit_speed, weir_flow
+from care_kb.sim.vessel import Vessel, exit_speed, weir_flow
 
 Array = np.ndarray
 SurfaceBelow = Callable[[float, float, float, str | None], tuple[str | None, float]]
@@ -187,6 +188,17 @@ class Liquids:
         """The tilt (rad) at which ``name``'s liquid reaches its lip now."""
         return self._critical(name, self._volume[name])
 
+    def stream_speed(self, name: str, tilt: float) -> float:
+        """The speed (m/s) a stream would leave ``name``'s lip with at ``tilt`` (rad) and its
+        volume now — what :meth:`step` gives it; 0 where nothing would flow. The pour's aim
+        predicts the landing with it before the stream runs."""
+        V = self._volume[name]
+        if V <= TRACE or tilt < self._critical(name, V):
+            return 0.0
+        model = self.models[name]
+        head = model.vessel.head(V, tilt)
+        return exit_speed(head) if weir_flow(head, model.opening) > 0.0 else 0.0
+
     def _critical(self, name: str, volume: float) -> float:
         """The critical angle of ``volume`` in ``name``, remembered until the volume changes
         (it changes only while liquid flows)."""
@@ -288,31 +300,3 @@ class Liquids:
                 hit = landing_at(lip, velocity, z2)
                 landing = hit if hit is not None else np.array([landing[0], landing[1], z2])
         return Stream(name, rate, lip, landing, None, surface)
-
-
-def lip_point(T: Array, mouth: Array, radius: float) -> tuple[Array, Array]:
-    """The lowest point of the mouth's rim of a container at ``T``, and the horizontal unit
-    direction a stream leaves it in: the way the mouth faces (the container's axis, level).
-    Upright the rim is level and the mouth faces up: the container's own x axis stands in
-    (an overflow runs over some side)."""
-    axis = T[:3, 2]
-    centre = (T @ np.append(mouth, 1.0))[:3]
-    down = np.array([0.0, 0.0, -1.0]) + float(axis[2]) * axis  # −up less its axial part
-    n = float(np.linalg.norm(down))
-    down = T[:3, 0].copy() if n < 1e-9 else down / n
-    facing = np.array([axis[0], axis[1], 0.0])
-    h = float(np.linalg.norm(facing))
-    if h < 1e-9:
-        facing = np.array([T[0, 0], T[1, 0], 0.0])
-        h = float(np.linalg.norm(facing)) or 1.0
-    return centre + radius * down, facing / h
-
-
-def landing_at(start: Array, velocity: Array, z: float) -> Array | None:
-    """Where a stream leaving ``start`` with horizontal ``velocity`` (m/s) crosses height
-    ``z`` falling freely; None when ``z`` is above ``start``."""
-    drop = float(start[2]) - z
-    if drop < 0.0:
-        return None
-    t = math.sqrt(2.0 * drop / GRAVITY)
-    return np.array([start[0] + velocity[0] * t, start[1] + velocity[1] * t, z])

@@ -35,7 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GRAVITY = 9.81
+from care_kb.geometry.stream import GRAVITY
+
 DISCHARGE_COEFFICIENT = 0.6
 """``C_d`` of a sharp-crested weir (textbook 0.58–0.62)."""
 TILT_SAMPLES = 1441

@@ -12,9 +12,12 @@ one — a KB-backed view — the thesis's geometry alone):
 
 * phase 1 tilts only up to :data:`END_MARGIN` short of the critical angle: nothing pours
   until the mouth is over the target;
-* phase 2 tilts at most to :data:`MAX_POUR_TILT`, and moves the bottle so that the stream
-  lands in the middle of the target's opening (:data:`AIM_GAIN` of the error a step, at most
-  :data:`AIM_STEP`) — the user sets how fast it pours, the constraint where;
+* phase 2 (entered and held while the stream would land over the target: :func:`stream_over`)
+  tilts at most to :data:`MAX_POUR_TILT`, and moves the bottle so that the stream's predicted
+  landing — the liquid model's stream at the tilt and fill, falling to the target's opening
+  (:mod:`care_kb.geometry.stream`) — is the middle of the target's opening (:data:`AIM_GAIN`
+  of the miss a step, at most :data:`AIM_STEP`): the user sets how fast it pours, the
+  constraint where;
 * phase 3 (return upright) starts when the pour has ended (:func:`pour_ended`): something was
   poured and the user has tilted back :data:`END_MARGIN` below the critical angle, so the
   stream has stopped. The thesis's "base above the rim" test ended a pour the moment the
@@ -30,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from care_kb.activity.args import FrameArg, NumberArg, ObjectArg, UprightArg
-from care_kb.activity.context import ActivityContext
+from care_kb.activity.context import ActivityContext, LiquidReading
 from care_kb.activity.functions.common import autonomous, grip, hand_for
 from care_kb.activity.functions.place import tilt_from_upright
 from care_kb.activity.registry import REGISTRY
@@ -42,6 +45,7 @@ from care_kb.geometry import (
     pour_phase2,
     rotate_about_line,
     rotation_vector,
+    stream_landing,
     sub3,
     tilt_angle,
 )
@@ -67,8 +71,6 @@ MIN_POURED = 2e-6
 #: The fraction of the stream's miss corrected each step, and the most (m) in one step.
 AIM_GAIN = 0.1
 AIM_STEP = 0.002
-#: The aim keeps the rim within this fraction of the target opening's radius of its middle.
-AIM_RIM = 0.9
 
 
 def pour_angle(commanded: Array, current: Array, F: Array, Tc: Array, axis: Array) -> float:
@@ -124,37 +126,61 @@ def pour_rotate_toolframe(
         F2 = clear_of(F2, float(Fc[2, 3]), float(ctx.value(src.name, CARE.radius) or 0.0))
     liquid = ctx.liquid(src.name)
     if liquid is not None:
-        goal_radius = float(ctx.value(args[2].name, CARE.mouthRadius) or ctx.value(args[2].name, CARE.radius))
-        F2 = _aimed(ctx, src.name, F2, tool.relative, Tc[:3, 3], liquid.throw, AIM_RIM * goal_radius)
+        F2 = aimed(liquid, F2, tool.relative, Tc[:3, 3])
     g = grip(ctx, src.name, current)
     return hand_for(F2, g)
 
 
-def _aimed(ctx: ActivityContext, name: str, F: Array, tool_rel: Array, centre: Array,
-           throw: Array | None, rim_within: float) -> Array:
-    """``F`` moved level toward where the stream out of its lip (and on by ``throw``, where
-    the current stream lands from it) meets the middle of the target's opening — its rim kept
-    within ``rim_within`` of the middle (horizontally), where phase 2's test holds it."""
-    mouth = float(ctx.value(name, CARE.mouthRadius) or 0.0)
-    rim = F @ tool_rel
-    axis = F[:3, 2]
-    down = np.array([0.0, 0.0, -1.0]) + float(axis[2]) * axis
-    n = float(np.linalg.norm(down))
-    lip = rim[:3, 3] + (mouth * down / n if n > 1e-9 else 0.0)
-    landing = lip + (throw if throw is not None else 0.0)
-    error = np.array([centre[0] - landing[0], centre[1] - landing[1]])
-    step = AIM_GAIN * error
+def predicted_landing(liquid: LiquidReading, F: Array, tool_rel: Array, z: float) -> tuple[Array, Array]:
+    """(lip, landing): where the stream out of the source at ``F`` (its mouth centred on its
+    toolframe ``tool_rel``) leaves it and where it crosses height ``z`` (the target's
+    opening), from the liquid model's stream at ``F``'s tilt and the fill now — the lip
+    straight below when nothing would flow or the lip is below ``z``."""
+    speed = liquid.stream_speed(tilt_angle(F)) if liquid.stream_speed is not None else 0.0
+    lip, landing = stream_landing(F, tool_rel[:3, 3], liquid.opening, speed, z)
+    return lip, landing if landing is not None else np.array([lip[0], lip[1], z])
+
+
+def aimed(liquid: LiquidReading, F: Array, tool_rel: Array, centre: Array) -> Array:
+    """``F`` moved level so that the stream it would pour lands in the middle of the target's
+    opening (centre ``centre``): :data:`AIM_GAIN` of the miss a step, at most :data:`AIM_STEP`.
+    The landing is predicted (:func:`predicted_landing`), not the lip's: a stream falls on
+    outward, 2·√(head·drop) — 10 cm from 24 cm up, more than a cup's radius (issue 20). Aimed
+    at the middle, it keeps the whole opening's radius as the margin, whatever the class."""
+    _lip, landing = predicted_landing(liquid, F, tool_rel, float(centre[2]))
+    step = AIM_GAIN * np.array([centre[0] - landing[0], centre[1] - landing[1]])
     size = float(np.linalg.norm(step))
     if size > AIM_STEP:
         step *= AIM_STEP / size
-    rim_xy = rim[:2, 3] + step
-    off = rim_xy - centre[:2]
-    d = float(np.linalg.norm(off))
-    if d > rim_within:
-        step -= off * (1.0 - rim_within / d)
     out = np.array(F, dtype=float)
     out[:2, 3] += step
     return out
+
+
+@REGISTRY.phase_shift("stream_over")
+def stream_over(ctx: ActivityContext, args: Sequence[Any]) -> float:
+    """Negative while the stream the source would pour now lands within ``r`` of the target's
+    toolframe (horizontally) with its lip above it: the larger of the landing's distance
+    beyond ``r`` and the lip's height below the toolframe (metres; :func:`predicted_landing`).
+    Phase 2 holds while the aim keeps the landing inside, wherever that puts the rim.
+
+    Once something has poured (:data:`MIN_POURED`) the lip above the opening is enough: the
+    pour is under way and phase 2's aim is the remedy for a miss (phase 1 has none). Tilting
+    back to its end, the stream shortens faster than the aim follows (the lip is set back by
+    its travel: 10 cm for a cup), and stops; phase 3 follows (:func:`pour_ended`). Without a
+    liquid model, :func:`above` of the source's toolframe (the thesis's rim test)."""
+    src, tool, goal_tool, radius = args
+    assert isinstance(src, ObjectArg) and isinstance(tool, FrameArg) and isinstance(radius, NumberArg)
+    liquid = ctx.liquid(src.name)
+    if liquid is None:
+        return above(ctx, (tool, goal_tool, radius))
+    c = goal_tool.point(ctx)
+    lip, landing = predicted_landing(liquid, src.world(ctx), tool.relative, float(c[2]))
+    below = float(c[2] - lip[2])
+    if liquid.poured >= MIN_POURED:
+        return max(below, -radius.value)
+    horizontal = float(math.hypot(landing[0] - c[0], landing[1] - c[1]))
+    return max(horizontal - radius.value, below)
 
 
 @REGISTRY.phase_shift("above")

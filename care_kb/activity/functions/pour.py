@@ -15,9 +15,9 @@ one — a KB-backed view — the thesis's geometry alone):
 * phase 2 (entered and held while the stream would land over the target: :func:`stream_over`)
   tilts at most to :data:`MAX_POUR_TILT`, and moves the bottle so that the stream's predicted
   landing — the liquid model's stream at the tilt and fill, falling to the target's opening
-  (:mod:`care_kb.geometry.stream`) — is the middle of the target's opening (:data:`AIM_GAIN`
-  of the miss a step, at most :data:`AIM_STEP`): the user sets how fast it pours, the
-  constraint where;
+  (:mod:`care_kb.geometry.stream`) — stays within :data:`AIM_WITHIN` of the target opening's
+  radius from its middle (:data:`AIM_GAIN` of the miss a step, at most :data:`AIM_STEP`): the
+  user sets how fast it pours, the constraint where;
 * phase 3 (return upright) starts when the pour has ended (:func:`pour_ended`): something was
   poured and the user has tilted back :data:`END_MARGIN` below the critical angle, so the
   stream has stopped. The thesis's "base above the rim" test ended a pour the moment the
@@ -71,6 +71,10 @@ MIN_POURED = 2e-6
 #: The fraction of the stream's miss corrected each step, and the most (m) in one step.
 AIM_GAIN = 0.1
 AIM_STEP = 0.002
+#: The aim keeps the stream's landing within this fraction of the target opening's radius of
+#: its middle: the source moves no more than it must (the arm's reach), and the rest of the
+#: radius is the margin for the stream's changes the aim follows a step late.
+AIM_WITHIN = 0.5
 
 
 def pour_angle(commanded: Array, current: Array, F: Array, Tc: Array, axis: Array) -> float:
@@ -116,7 +120,7 @@ def pour_rotate_toolframe(
     ctx: ActivityContext, args: Sequence[Any], commanded: Array, current: Array
 ) -> Array:
     """Phase 2: the bottle tilted about its toolframe (the rim stays put), (40)–(41), up to
-    :data:`MAX_POUR_TILT`; the stream aimed at the middle of the target's opening."""
+    :data:`MAX_POUR_TILT`; the stream aimed into the target's opening (:func:`aimed`)."""
     src, tool, F, Fc, Tc = _unpack(ctx, args)
     t_b = F @ tool.relative
     theta = pour_angle(commanded, current, F, Tc, pour_axis(t_b, Fc, Tc))
@@ -126,7 +130,8 @@ def pour_rotate_toolframe(
         F2 = clear_of(F2, float(Fc[2, 3]), float(ctx.value(src.name, CARE.radius) or 0.0))
     liquid = ctx.liquid(src.name)
     if liquid is not None:
-        F2 = aimed(liquid, F2, tool.relative, Tc[:3, 3])
+        goal_radius = float(ctx.value(args[2].name, CARE.mouthRadius) or ctx.value(args[2].name, CARE.radius))
+        F2 = aimed(liquid, F2, tool.relative, Tc[:3, 3], goal_radius)
     g = grip(ctx, src.name, current)
     return hand_for(F2, g)
 
@@ -136,19 +141,34 @@ def predicted_landing(liquid: LiquidReading, F: Array, tool_rel: Array, z: float
     toolframe ``tool_rel``) leaves it and where it crosses height ``z`` (the target's
     opening), from the liquid model's stream at ``F``'s tilt and the fill now — the lip
     straight below when nothing would flow or the lip is below ``z``."""
-    speed = liquid.stream_speed(tilt_angle(F)) if liquid.stream_speed is not None else 0.0
-    lip, landing = stream_landing(F, tool_rel[:3, 3], liquid.opening, speed, z)
+    lip, landing = stream_landing(F, tool_rel[:3, 3], liquid.opening, _speed(liquid, F), z)
     return lip, landing if landing is not None else np.array([lip[0], lip[1], z])
 
 
-def aimed(liquid: LiquidReading, F: Array, tool_rel: Array, centre: Array) -> Array:
-    """``F`` moved level so that the stream it would pour lands in the middle of the target's
-    opening (centre ``centre``): :data:`AIM_GAIN` of the miss a step, at most :data:`AIM_STEP`.
-    The landing is predicted (:func:`predicted_landing`), not the lip's: a stream falls on
-    outward, 2·√(head·drop) — 10 cm from 24 cm up, more than a cup's radius (issue 20). Aimed
-    at the middle, it keeps the whole opening's radius as the margin, whatever the class."""
+def _speed(liquid: LiquidReading, F: Array) -> float:
+    """The speed (m/s) of the stream out of the source at ``F`` (0: none would flow)."""
+    return liquid.stream_speed(tilt_angle(F)) if liquid.stream_speed is not None else 0.0
+
+
+def aimed(liquid: LiquidReading, F: Array, tool_rel: Array, centre: Array, radius: float) -> Array:
+    """``F`` moved level so that the stream it would pour lands within :data:`AIM_WITHIN` of
+    the target opening's ``radius`` from its middle (``centre``): :data:`AIM_GAIN` of the miss
+    a step, at most :data:`AIM_STEP`. The landing is predicted (:func:`predicted_landing`),
+    not the lip's: a stream falls on outward, 2·√(head·drop) — 10 cm from 24 cm up, more than
+    a cup's radius (issue 20). The rest of the radius is the margin, whatever the class.
+
+    Once the stream has stopped at the end of a pour (nothing would flow, something has), the
+    source tilts back where it is: aiming the lip itself then would swing it the stream's
+    travel back over the opening while it turns."""
+    if liquid.poured >= MIN_POURED and _speed(liquid, F) <= 0.0:
+        return F
     _lip, landing = predicted_landing(liquid, F, tool_rel, float(centre[2]))
-    step = AIM_GAIN * np.array([centre[0] - landing[0], centre[1] - landing[1]])
+    off = np.array([landing[0] - centre[0], landing[1] - centre[1]])
+    d = float(np.linalg.norm(off))
+    within = AIM_WITHIN * radius
+    if d <= within:
+        return F
+    step = -AIM_GAIN * (1.0 - within / d) * off
     size = float(np.linalg.norm(step))
     if size > AIM_STEP:
         step *= AIM_STEP / size

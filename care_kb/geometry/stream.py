@@ -21,22 +21,38 @@ GRAVITY = 9.81
 """m/s²"""
 
 
+def _lip(T: Array, mouth: Array, radius: float) -> tuple[float, float, float, float, float]:
+    """(x, y, z) of the lip and the unit facing (fx, fy), in plain floats: the pour's aim
+    asks for them twice a control step, where numpy's small-array calls cost more than the
+    arithmetic (``_util``'s rule)."""
+    m = T.tolist()
+    mx, my, mz = (float(v) for v in mouth)
+    ax, ay, az = m[0][2], m[1][2], m[2][2]
+    cx = m[0][0] * mx + m[0][1] * my + ax * mz + m[0][3]
+    cy = m[1][0] * mx + m[1][1] * my + ay * mz + m[1][3]
+    cz = m[2][0] * mx + m[2][1] * my + az * mz + m[2][3]
+    dx, dy, dz = az * ax, az * ay, az * az - 1.0  # −up less its axial part
+    n = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if n < 1e-9:
+        dx, dy, dz = m[0][0], m[1][0], m[2][0]
+    else:
+        dx, dy, dz = dx / n, dy / n, dz / n
+    h = math.hypot(ax, ay)
+    if h < 1e-9:
+        fx, fy = m[0][0], m[1][0]
+        h = math.hypot(fx, fy) or 1.0
+    else:
+        fx, fy = ax, ay
+    return cx + radius * dx, cy + radius * dy, cz + radius * dz, fx / h, fy / h
+
+
 def lip_point(T: Array, mouth: Array, radius: float) -> tuple[Array, Array]:
     """The lowest point of the mouth's rim of a container at ``T`` (mouth centre ``mouth`` in
     its frame, rim ``radius``), and the horizontal unit direction a stream leaves it in: the
     way the mouth faces (the container's axis, level). Upright the rim is level and the mouth
     faces up: the container's own x axis stands in (an overflow runs over some side)."""
-    axis = T[:3, 2]
-    centre = (T @ np.append(mouth, 1.0))[:3]
-    down = np.array([0.0, 0.0, -1.0]) + float(axis[2]) * axis  # −up less its axial part
-    n = float(np.linalg.norm(down))
-    down = T[:3, 0].copy() if n < 1e-9 else down / n
-    facing = np.array([axis[0], axis[1], 0.0])
-    h = float(np.linalg.norm(facing))
-    if h < 1e-9:
-        facing = np.array([T[0, 0], T[1, 0], 0.0])
-        h = float(np.linalg.norm(facing)) or 1.0
-    return centre + radius * down, facing / h
+    x, y, z, fx, fy = _lip(T, mouth, radius)
+    return np.array([x, y, z]), np.array([fx, fy, 0.0])
 
 
 def landing_at(start: Array, velocity: Array, z: float) -> Array | None:
@@ -55,5 +71,10 @@ def stream_landing(T: Array, mouth: Array, radius: float, speed: float,
     ``speed`` (m/s) crosses height ``z`` — None when the lip is below ``z``. The horizontal
     travel is ``speed · √(2 (z_lip − z) / g)``: a 1 cm head (Torricelli: 0.44 m/s) falling
     24 cm lands 9.8 cm out, more than a cup's radius."""
-    lip, facing = lip_point(T, mouth, radius)
-    return lip, landing_at(lip, speed * facing, z)
+    x, y, lz, fx, fy = _lip(T, mouth, radius)
+    lip = np.array([x, y, lz])
+    drop = lz - z
+    if drop < 0.0:
+        return lip, None
+    travel = speed * math.sqrt(2.0 * drop / GRAVITY)
+    return lip, np.array([x + fx * travel, y + fy * travel, z])

@@ -147,7 +147,9 @@ def predicted_landing(liquid: LiquidReading, F: Array, tool_rel: Array, z: float
 
 def _speed(liquid: LiquidReading, F: Array) -> float:
     """The speed (m/s) of the stream out of the source at ``F`` (0: none would flow)."""
-    return liquid.stream_speed(tilt_angle(F)) if liquid.stream_speed is not None else 0.0
+    if liquid.stream_speed is None:
+        return 0.0
+    return liquid.stream_speed(math.atan2(math.hypot(float(F[0, 2]), float(F[1, 2])), float(F[2, 2])))
 
 
 def aimed(liquid: LiquidReading, F: Array, tool_rel: Array, centre: Array, radius: float) -> Array:

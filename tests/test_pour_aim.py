@@ -234,3 +234,51 @@ def test_a_shared_mode_pour_into_the_cup_lands_in_it() -> None:
     assert poured["poured_ml"] >= 160.0, poured
     assert poured["spilled_ml"] <= 0.05 * poured["left_source_ml"], poured
     assert result.success, result.judge
+
+
+def test_a_pour_that_has_moved_liquid_is_latched_and_still_ends_when_the_user_tilts_back() -> None:
+    """Once liquid has left the source the pour is latched (``changes_world``): its phase does
+    not fall back and nothing cancels it — on dev trial 23004 the cup's pour was taken for the
+    bowl's mid-stream and poured into both. Before it pours it is not latched and cancels as
+    before. Latched, it is not a trap: the user's command away from the target tilts it back,
+    the pour ends and it returns upright and completes."""
+    from test_activity_support import SIDE_GRASP, along, drive, runner_for
+
+    kb = pouring_kb()
+    bowl = kb.pose("bowl") @ np.array([0.0, 0.0, 0.07, 1.0])
+    model = container_model(kb, "bottle")
+    assert model is not None
+    world = Liquids({"bottle": model}, {"bottle": 3.5e-4}, {"bottle": "water"},
+                    lambda x, y, z, ignore: ("desk", 0.72))
+    crit = world.critical_angle("bottle")
+    over = bowl[:3] + np.array([0.03, 0.0, 0.20])
+    # 40 cm off the bowl, its lip below the opening: phase 2's test fails, and phase 1's
+    far = tilted(crit + 0.1, bowl[:3] + np.array([0.40, 0.0, -0.05]), model)
+
+    def start(angle: float, poured: float) -> tuple[Any, Any]:
+        F = tilted(angle, over, model)
+        view = _Pouring(holding(kb, "bottle", F), reading(world, poured))
+        runner, _ctx = runner_for(kb, "pour", ("bottle", "bowl", "water", "robot_arm"), view)  # type: ignore[arg-type]
+        hand = F @ SIDE_GRASP
+        assert runner.step(hand, hand).phase == 2
+        return runner, view
+
+    # nothing poured yet (short of the critical angle): not latched, and taken away it cancels
+    runner, view = start(crit - 0.1, 0.0)
+    assert not runner.latched
+    view.set_frames(far @ SIDE_GRASP)
+    assert runner.step(far @ SIDE_GRASP, far @ SIDE_GRASP).cancelled
+    # pouring, 2 mL and more gone: latched, and the same move neither falls back nor cancels
+    runner, view = start(crit + 0.1, 1e-4)
+    assert runner.latched and runner.phase == 2
+    view.set_frames(far @ SIDE_GRASP)
+    result = runner.step(far @ SIDE_GRASP, far @ SIDE_GRASP)
+    assert result.phase == 2 and not result.cancelled and not result.done
+    # turning away: commands away from the bowl (-x) tilt it back, the pour ends, and the
+    # bottle returns upright on its own; the activity completes
+    runner, view = start(crit + 0.1, 1e-4)
+    results = drive(runner, view, along(np.array([-1.0, 0.0, 0.0])), 200)
+    phases = [r.phase for r in results]
+    assert 3 in phases and phases[: phases.index(3)] == [2] * phases.index(3), phases
+    assert results[-1].done and not any(r.cancelled for r in results)
+    assert tilt_angle(view.pose("bottle")) < 0.01

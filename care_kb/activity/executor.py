@@ -7,7 +7,8 @@ the skills to run:
   enters the following phases in order, as long as each one's test passes (so one step may
   go 1 → 2 → 3, never skip a failing phase). When the current phase's test fails it falls
   back to the highest earlier phase whose test passes; falling out of phase 1 *cancels* the
-  activity — unless the world has already changed (a skill completed) or an autonomous
+  activity — unless the world has already changed (a skill completed, or a geometric
+  function's ``changes_world`` predicate held: a pour has moved liquid) or an autonomous
   segment has begun: then the phase is latched. Leaving the last phase of an activity whose
   last phase has neither skills nor an autonomous segment (wiping: the user breaks contact)
   *completes* it. Before phase 1 is entered the runner is idle and passes commands through.
@@ -48,7 +49,7 @@ import numpy as np
 
 from care_kb.activity.args import BoundConstraint, resolve_args
 from care_kb.activity.context import ActivityContext, Skill
-from care_kb.activity.functions.common import finished_predicate
+from care_kb.activity.functions.common import changed_predicate, finished_predicate
 from care_kb.activity.model import Activity, ConstraintType
 from care_kb.activity.registry import REGISTRY, ConstraintRegistry
 from care_kb.geometry import orthonormalize, rodrigues, rotation_vector
@@ -284,6 +285,10 @@ class ActivityRunner:
         running: list[str] = []
         for bc in self._of(self.phase, ConstraintType.GEOMETRIC):
             fn = self._fn(bc)
+            if not self.world_changed:
+                changed = changed_predicate(fn)
+                if changed is not None and changed(self.context, bc.args):
+                    self.world_changed = True  # e.g. liquid has left the source: latched
             finished = finished_predicate(fn)
             if finished is not None:
                 self._autonomous_started = True

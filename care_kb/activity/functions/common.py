@@ -34,6 +34,27 @@ def finished_predicate(fn: Callable[..., Any]) -> Finished | None:
     return getattr(fn, "finished", None)
 
 
+Changed = Callable[[ActivityContext, Sequence[Any]], bool]
+
+
+def changes_world(changed: Changed) -> Callable[[Callable[..., Array]], Callable[..., Array]]:
+    """Mark a geometric function whose phase changes the world without a skill: once
+    ``changed(ctx, args)`` holds the activity is latched, as after a completed skill (it
+    runs to its end, not cancelled for another candidate) — a pour under way has moved
+    liquid (issue 20: a cup's pour taken for the bowl's mid-stream poured into both)."""
+
+    def mark(fn: Callable[..., Array]) -> Callable[..., Array]:
+        fn.changed = changed  # type: ignore[attr-defined]
+        return fn
+
+    return mark
+
+
+def changed_predicate(fn: Callable[..., Any]) -> Changed | None:
+    """The ``changed`` predicate of a :func:`changes_world` function, None for the others."""
+    return getattr(fn, "changed", None)
+
+
 # ------------------------------------------------------------------ held objects
 def grip(ctx: ActivityContext, name: str, current: Array) -> Array:
     """``e⁻¹·f``: the object's frame relative to the hand (constant while it is bound)."""

@@ -34,7 +34,7 @@ import numpy as np
 
 from care_kb.activity.args import FrameArg, NumberArg, ObjectArg, UprightArg
 from care_kb.activity.context import ActivityContext, LiquidReading
-from care_kb.activity.functions.common import autonomous, grip, hand_for
+from care_kb.activity.functions.common import autonomous, changes_world, grip, hand_for
 from care_kb.activity.functions.place import tilt_from_upright
 from care_kb.activity.registry import REGISTRY
 from care_kb.geometry import (
@@ -115,7 +115,14 @@ def pour_rotate_frame(ctx: ActivityContext, args: Sequence[Any], commanded: Arra
     return hand_for(pour_phase1(F, Fc, Tc, theta), g)
 
 
+def _pouring(ctx: ActivityContext, args: Sequence[Any]) -> bool:
+    """Whether the pour has moved liquid (:data:`MIN_POURED` since the source was upright)."""
+    liquid = ctx.liquid(args[0].name)
+    return liquid is not None and liquid.poured >= MIN_POURED
+
+
 @REGISTRY.geometric("pour_rotate_toolframe")
+@changes_world(_pouring)
 def pour_rotate_toolframe(
     ctx: ActivityContext, args: Sequence[Any], commanded: Array, current: Array
 ) -> Array:

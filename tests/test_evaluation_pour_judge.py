@@ -161,3 +161,33 @@ def test_wilson_interval_hand_checked() -> None:
     assert wilson(0, 0) == (0.0, 1.0)
     lo, hi = wilson(20, 20)
     assert hi == 1.0 and round(lo, 3) == 0.839
+
+
+def test_the_goal_pour_table_gives_each_pour_its_medians_and_the_goals_success() -> None:
+    """Hand-made goal trials: three cup pours (two reached the goal) and one bowl pour; the
+    medians and ranges by hand (left the source: 192, 330, 196 mL), Wilson's 2/3 (0.208,
+    0.939), no row for a trial that did not pour, and no table without a goal trial's pour."""
+    from care_kb.evaluation.report import goal_pour_table
+    from care_kb.evaluation.trial import TrialResult
+
+    def trial(task: str, pour: str | None, success: bool, into: float, spilled: float) -> TrialResult:
+        pours = {} if pour is None else {pour: {"poured_ml": into, "spilled_ml": spilled,
+                                                "left_source_ml": into + spilled}}
+        return TrialResult(task=task, mode="shared", index=0, seed=0, variant="v", placement={},
+                           success=success, kb_success=success, seconds=1.0, time_limit=90.0,
+                           path_length=1.0, effort=1.0, corrections=0, ik_failures=0, safety_holds=0,
+                           completed=[], subgoals=[], judge={"pours": pours}, events={}, wall_seconds=1.0)
+
+    cup = "(filled cup milk)"
+    table = goal_pour_table([trial(cup, "milk_bottle->cup", True, 190.0, 2.0),
+                             trial(cup, "milk_bottle->cup", False, 30.0, 300.0),
+                             trial(cup, "milk_bottle->cup", True, 195.0, 1.0),
+                             trial("(filled bowl cereal)", "cereal_box->bowl", True, 200.0, 0.0),
+                             trial("pour", None, False, 0.0, 0.0)], ("shared",))
+    rows = table.splitlines()[2:]
+    assert len(rows) == 2
+    bowl, cup_row = rows
+    assert bowl.startswith("| (filled bowl cereal) | cereal_box->bowl | careful | shared | 1 | 1/1 ")
+    assert cup_row == ("| (filled cup milk) | milk_bottle->cup | careful | shared | 3 | 2/3 (21%–94%) "
+                       "| 190.0 (30.0–195.0) | 2.0 (1.0–300.0) | 196.0 (192.0–330.0) |")
+    assert goal_pour_table([trial("pour", None, True, 0.0, 0.0)], ("shared",)) == ""

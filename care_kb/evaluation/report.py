@@ -192,6 +192,32 @@ def pour_table(results: Sequence[TrialResult], modes: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+def goal_pour_table(results: Sequence[TrialResult], modes: Sequence[str]) -> str:
+    """The pours of the goal trials (``--goal``), per goal, pour, operator and mode: the goal's
+    success (Wilson 95 %) and the medians (range) of what went into the pour's target and what
+    was spilled — the judge's figures for each pour of the plan (``goal_judge``). Empty when no
+    goal trial poured."""
+    cells: dict[tuple[str, str, str, str], list[TrialResult]] = {}
+    for r in results:
+        for pour in r.judge.get("pours") or {}:
+            cells.setdefault((r.task, pour, r.operator, r.mode), []).append(r)
+    if not cells:
+        return ""
+    lines = ["| goal | pour | operator | mode | trials | goal reached (95 % interval) | into the target, mL "
+             "| spilled, mL | left the source, mL |", "|" + "---|" * 9]
+    order = {m: i for i, m in enumerate(modes)}
+    keys = ("poured_ml", "spilled_ml", "left_source_ml")
+    for (goal, pour, operator, mode), rows in sorted(cells.items(),
+                                                     key=lambda c: (*c[0][:3], order.get(c[0][3], 99))):
+        wins = sum(r.success for r in rows)
+        lo, hi = wilson(wins, len(rows))
+        values = [[float(r.judge["pours"][pour][k]) for r in rows] for k in keys]
+        spread = [f"{statistics.median(v):.1f} ({min(v):.1f}–{max(v):.1f})" for v in values]
+        lines.append(f"| {goal} | {pour} | {operator} | {mode} | {len(rows)} | {wins}/{len(rows)} "
+                     f"({lo:.0%}–{hi:.0%}) | {' | '.join(spread)} |")
+    return "\n".join(lines)
+
+
 def markdown(
     config: StudyConfig,
     results: Sequence[TrialResult],
@@ -257,6 +283,18 @@ def markdown(
             "of what left the bottle spilled, the bottle upright on the desk, let go.",
             "",
             pour_table(results, config.modes),
+            "",
+        ]
+    goal_pours = goal_pour_table(results, config.modes)
+    if goal_pours:
+        parts += [
+            "## Goals: the pours",
+            "",
+            "Every pour of the goal trials' plans as the liquid shows it (docs/evaluation.md, "
+            "\"Goals as tasks\"): how often the goal was reached, and the medians (range) of what "
+            "went into the pour's target, was spilled and left the source.",
+            "",
+            goal_pours,
             "",
         ]
     parts += [

@@ -389,10 +389,10 @@ class WorldUpdate:
 
     @property
     def shapes(self) -> bool:
-        """Whether the transaction needs the SHACL shapes: facts other than new volumes change.
-        Poses and volumes alone are the read-back's own numbers, checked in Python
+        """Whether the transaction needs the SHACL shapes: facts other than new volumes and
+        spills change. Poses, volumes and spills alone are the read-back's own, checked in Python
         (:mod:`care_kb.kb.observed`: ~0.1 ms, not pyshacl's 9–30 ms beside the loop)."""
-        return self.facts and not observed.numbers_only(self.add, self.remove)
+        return self.facts and not observed.own_facts(self.add, self.remove)
 
     def __bool__(self) -> bool:
         return bool(self.poses) or self.facts
@@ -414,7 +414,7 @@ class WorldUpdate:
             for t in self.add:
                 graph.add(t)
             if self.facts and not self.shapes:
-                problems = observed.volume_problems(graph, (s for s, _, _ in self.add))
+                problems = observed.facts_problems(graph, self.add)
                 if problems:  # raised inside the transaction: rolled back
                     raise ValidationError("the read-back's volumes violate the shapes; nothing was changed:",
                                           problems)

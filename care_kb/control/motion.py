@@ -138,7 +138,7 @@ class MotionControl:
         self._graspable = frozenset(n for n in sim.objects if kb.is_a(n, CARE.Graspable))
         self._movable = frozenset(n for n, o in sim.scene.objects.items() if o.dynamic)
         self._segment: _Segment | None = None
-        self._fk_memo: tuple[Array, Array] | None = None
+        self._fk_memo: tuple[list[float], Array] | None = None
 
     @property
     def autonomous(self) -> str | None:
@@ -184,12 +184,15 @@ class MotionControl:
 
     def _fk(self, q: Array) -> Array:
         """``fk(q)``, remembered for the last configuration asked: the hand-speed test and the
-        step after it ask for the same one (and the IK's own answer is known already)."""
+        step after it ask for the same one (and the IK's own answer is known already). Kept
+        as a list of floats: comparing two lists of 7 is what ``np.array_equal`` does, at a
+        tenth of its cost."""
+        key = q.tolist()
         memo = self._fk_memo
-        if memo is not None and np.array_equal(memo[0], q):
+        if memo is not None and memo[0] == key:
             return memo[1]
         ee = self.kin.fk(q)
-        self._fk_memo = (q, ee)
+        self._fk_memo = (key, ee)
         return ee
 
     def _hand_speed_ok(self, dt: float) -> Any:
@@ -246,7 +249,7 @@ class MotionControl:
         result = self.kin.ik(target, seed=self.q, restarts=False)
         close_enough = (result.position_error <= IK_ACCEPT_POSITION
                         and result.rotation_error <= IK_ACCEPT_ROTATION)
-        self._fk_memo = (result.q, self.kin.fk_reached(result.q, result))
+        self._fk_memo = (result.q.tolist(), self.kin.fk_reached(result.q, result))
         step = limit_joint_step(self.q, self.qd, result.q, dt, self.joint_limits,
                                 accept=self._hand_speed_ok(dt))
         ee_new = self._fk(step.q)
@@ -359,13 +362,14 @@ class MotionControl:
         ``v · t_stop / 2``: at 1 kHz the stop from 0.2 m/s is millimetres, not one step's 0.2).
         Only when something is that near at all (the hand's chord and its turn over the
         fingers' reach bound how far any link moves)."""
-        velocity = np.asarray(step.velocity)
-        t_stop = max(abs(float(v)) / a for v, a in zip(velocity, self.joint_limits.acceleration, strict=True))
+        t_stop = max(abs(float(v)) / a for v, a in zip(step.velocity, self.joint_limits.acceleration,
+                                                          strict=True))
         ahead_t = max(dt, 0.5 * t_stop)
         v, w = step_speeds(self.ee, ee_new, 1.0)
         reach = (v + w * LINK_REACH) * ahead_t / dt
         if not self.contacts.near(self.sim.bound, reach + NEAR_MARGIN):
             return Contacts({}, {})
+        velocity = np.asarray(step.velocity)
         may_touch = self._may_touch()
         here = self.contacts.depths(may_touch, self.sim.bound, self._graspable)
         ahead = np.clip(step.q + velocity * ahead_t, self.kin.robot.lower, self.kin.robot.upper)

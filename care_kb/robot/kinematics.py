@@ -76,7 +76,7 @@ class Kinematics:
         """``fk(q)`` (``ee``, world), taken from ``result`` when ``q`` is the configuration it
         reached: its solver computed that forward kinematics last (the same model, the same
         arithmetic), and the control loop asks for it right after every solve."""
-        if result.pose is not None and np.array_equal(q, result.q):
+        if result.pose is not None and (q is result.q or np.array_equal(q, result.q)):
             return self._to_world(result.pose, False)
         return self.fk(q)
 

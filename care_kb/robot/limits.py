@@ -92,13 +92,18 @@ def limit_joint_step(q: np.ndarray, v_prev: list[float], q_want: np.ndarray, dt:
     bound: list[str] = []
     v = [(w - x) / dt for x, w in zip(a, want, strict=True)]
     # 1. velocity: one factor for the whole step (the velocity limit, and braking room)
-    caps = [(_room_speed(x - lo, acc, dt), _room_speed(hi - x, acc, dt))
-            for x, lo, hi, acc in zip(a, limits.lower, limits.upper, limits.acceleration, strict=True)]
+    caps = _caps(a, dt, limits)
+    # (min and max written out as the builtins compute them: these loops run every step)
     r = 1.0
     for vi, vmax, (down, up) in zip(v, limits.velocity, caps, strict=True):
-        cap = min(vmax, up if vi > 0.0 else down)
+        cap = up if vi > 0.0 else down
+        cap = cap if cap < vmax else vmax  # min(vmax, cap)
         if abs(vi) > cap:
-            r = max(r, abs(vi) / cap) if cap > 0.0 else math.inf
+            if cap > 0.0:
+                x = abs(vi) / cap
+                r = x if x > r else r  # max(r, x)
+            else:
+                r = math.inf
     if r > 1.0:
         bound.append("joint_velocity")
         v = [0.0] * len(v) if math.isinf(r) else [vi / r for vi in v]
@@ -107,7 +112,8 @@ def limit_joint_step(q: np.ndarray, v_prev: list[float], q_want: np.ndarray, dt:
     k = 1.0
     for d, acc in zip(delta, limits.acceleration, strict=True):
         if abs(d) > acc * dt:
-            k = min(k, acc * dt / abs(d))
+            x = acc * dt / abs(d)
+            k = x if x < k else k  # min(k, x)
     if k < 1.0:
         bound.append("joint_acceleration")
     # the braking room on the change factor: -down ≤ p + k·d ≤ up for every joint, an interval
@@ -118,7 +124,9 @@ def limit_joint_step(q: np.ndarray, v_prev: list[float], q_want: np.ndarray, dt:
                 k_lo = math.inf
             continue
         e1, e2 = (-down - pi) / d, (up - pi) / d
-        k_lo, k_hi = max(k_lo, min(e1, e2)), min(k_hi, max(e1, e2))
+        lo_e, hi_e = (e2 if e2 < e1 else e1), (e2 if e2 > e1 else e1)  # min, max
+        k_lo = lo_e if lo_e > k_lo else k_lo  # max(k_lo, lo_e)
+        k_hi = hi_e if hi_e < k_hi else k_hi  # min(k_hi, hi_e)
     if k_lo > k_hi:  # no common factor keeps every joint within braking room: brake them all
         bound.append("joint_braking")
         q_new, vel = _brake(a, v_prev, dt, limits)
@@ -152,13 +160,29 @@ def _clamped(a: list[float], q_new: np.ndarray, vel: list[float], dt: float, lim
              bound: list[str]) -> JointStep:
     """``q_new`` within the position limits: a clamp that only rounding (or a stop that cannot
     brake in time) needs, reported as ``joint_position``."""
-    clamped = [min(max(x, lo), hi) for x, lo, hi in zip(q_new.tolist(), limits.lower, limits.upper,
-                                                        strict=True)]
-    if clamped != q_new.tolist():
+    values = q_new.tolist()
+    clamped = []
+    for x, lo, hi in zip(values, limits.lower, limits.upper, strict=True):
+        t = lo if lo > x else x  # min(max(x, lo), hi), as the builtins compute it
+        clamped.append(hi if hi < t else t)
+    if clamped != values:
         bound.append("joint_position")
         q_new = np.array(clamped)
         vel = [(c - x) / dt for x, c in zip(a, clamped, strict=True)]
     return JointStep(q_new, vel, tuple(dict.fromkeys(bound)))
+
+
+def _caps(a: list[float], dt: float, limits: JointLimits) -> list[tuple[float, float]]:
+    """Each joint's :func:`_room_speed` toward its lower and its upper limit, the same
+    arithmetic inlined (this runs every control step, and the 14 calls were a third of it)."""
+    dt2, sqrt = dt * dt, math.sqrt
+    out = []
+    for x, lo, hi, acc in zip(a, limits.lower, limits.upper, limits.acceleration, strict=True):
+        down, up = x - lo, hi - x
+        down = 0.0 if down < 0.0 else down  # max(room, 0.0), signed zeros and NaN alike
+        up = 0.0 if up < 0.0 else up
+        out.append((acc * (sqrt(dt2 + 2.0 * down / acc) - dt), acc * (sqrt(dt2 + 2.0 * up / acc) - dt)))
+    return out
 
 
 def _room_speed(room: float, acc: float, dt: float) -> float:

@@ -361,7 +361,8 @@ class MotionControl:
         longer than a step (the whole joint velocity brakes at once, so every joint travels
         ``v · t_stop / 2``: at 1 kHz the stop from 0.2 m/s is millimetres, not one step's 0.2).
         Only when something is that near at all (the hand's chord and its turn over the
-        fingers' reach bound how far any link moves)."""
+        fingers' reach bound how far any link moves), and once when the arm is at rest (the
+        rest pose is the step's: a contact hold's brake, repeated while the hold lasts)."""
         t_stop = max(abs(float(v)) / a for v, a in zip(step.velocity, self.joint_limits.acceleration,
                                                           strict=True))
         ahead_t = max(dt, 0.5 * t_stop)
@@ -373,6 +374,8 @@ class MotionControl:
         may_touch = self._may_touch()
         here = self.contacts.depths(may_touch, self.sim.bound, self._graspable)
         ahead = np.clip(step.q + velocity * ahead_t, self.kin.robot.lower, self.kin.robot.upper)
+        if np.array_equal(ahead, step.q):  # at rest (a held brake): the same pose, measured
+            return here
         self.sim.set_joint_targets(ahead)
         there = self.contacts.depths(may_touch, self.sim.bound, self._graspable)
         self.sim.set_joint_targets(step.q)

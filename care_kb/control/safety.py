@@ -156,9 +156,14 @@ class SafetyFilter:
         """A :class:`MotionLimited` event for each of ``kinds`` that binds now (in ``bound``)
         and did not on the step before: the controller's joint and frame limits."""
         events: list[SafetyEvent] = []
-        for kind in kinds:
-            self._edge(kind, kind in bound, lambda kind=kind: MotionLimited(t=now, limit=kind),  # type: ignore[misc]
-                       events)
+        active = self._active
+        for kind in kinds:  # :meth:`_edge`, written out: this runs twice every control step
+            if kind in bound:
+                if kind not in active:
+                    active.add(kind)
+                    events.append(MotionLimited(t=now, limit=kind))
+            else:
+                active.discard(kind)
         return events
 
     def _edge(self, key: str, active: bool, event: Callable[[], SafetyEvent],

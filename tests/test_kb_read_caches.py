@@ -166,3 +166,32 @@ def test_a_classs_activities_are_loaded_once_until_its_data_changes(kb: Knowledg
     again = activities_of_class(kb, CARE.Bottle)
     assert again["pour"] is not first["pour"] and again["pour"] == first["pour"]
     assert loading.activities_of_class(kb, CARE.Bowl).keys() != first.keys()
+
+
+def test_a_spill_the_read_back_writes_keeps_the_class_memo(kb: KnowledgeBase) -> None:
+    """The first spill (a typed world instance with a blank position node) is world data: a
+    class's activities are not loaded again on the loop for it (they were, 2.5 ms, at the next
+    engagement); a blank node no instance of the change links to still counts as class data."""
+    from care_kb.sim.liquid import Spill
+    from care_kb.sim.world_facts import _spill_changes
+
+    calls: list[int] = []
+
+    def compute() -> int:
+        calls.append(1)
+        return len(calls)
+
+    assert kb.class_memo("k", compute) == 1
+    spill = Spill("desk", "water")
+    spill.add(2e-5, np.array([0.6, 0.1, 0.75]))
+    add, _ = _spill_changes(kb, spill)
+    assert any(isinstance(s, BNode) and p == RDF.type for s, p, _ in add)  # its position node
+    with kb.transaction(validate=False) as graph:
+        for t in add:
+            graph.add(t)
+    assert kb.class_memo("k", compute) == 1
+    assert kb.value("spill_on_desk", CARE.content) == WORLD.water  # and its facts read right
+    node = kb.graph.value(WORLD.spill_on_desk, CARE.position)
+    with kb.transaction(validate=False) as graph:  # a value node edited on its own
+        graph.add((node, RDFS.comment, Literal("unowned in this change")))
+    assert kb.class_memo("k", compute) == 2

@@ -116,12 +116,19 @@ def _pose_triple(triple: tuple[Any, Any, Any]) -> bool:
 
 def _instance_facts(change: Change) -> set[tuple[str, URIRef]] | None:
     """The (instance, property) pairs of a change's triples other than pose writes, when
-    every one of them is a world instance's own (a fact, a type; None: some triple is not)."""
+    every one of them is a world instance's own (a fact, a type, or a triple of a blank value
+    node the change links to one, such as a new spill's ``care:position``; None: some triple
+    is not)."""
+    triples = change.added | change.removed
+    owners = {o: (s, p) for s, p, o in triples
+              if isinstance(o, BNode) and isinstance(s, URIRef) and s.startswith(WORLD)}
     out: set[tuple[str, URIRef]] = set()
-    for t in change.added | change.removed:
+    for t in triples:
         if _pose_triple(t):
             continue
         s, p, _ = t
+        if isinstance(s, BNode) and s in owners:
+            s, p = owners[s]
         if not (isinstance(s, URIRef) and s.startswith(WORLD) and isinstance(p, URIRef)):
             return None
         out.add((local_name(s), p))
@@ -187,7 +194,7 @@ class ObjectAccess:
 
     def class_memo(self, key: Any, compute: Callable[[], Any]) -> Any:
         """``compute()``, remembered under ``key`` until a committed change of anything but
-        world instances' own triples (their facts, types and poses): for what a higher layer
+        world instances' own triples (their facts, types, poses, value nodes): for what a higher layer
         derives from class data alone (a class's activities, loaded from the ODB's RDF in ~5
         ms: on the control step that first engages one, without this). Not inside a
         transaction, which reads the graph as it stands."""

@@ -243,16 +243,22 @@ def _shape_targets() -> dict[URIRef, tuple[tuple[URIRef, Any], ...]]:
     return out
 
 
+_TARGET_NODE, _TARGET_SUBJECTS_OF = SH.targetNode, SH.targetSubjectsOf
+_TARGET_OBJECTS_OF, _TARGET_CLASS = SH.targetObjectsOf, SH.targetClass
+"""The target kinds, made once: ``SH.targetNode`` builds a new URIRef at every access (7,000
+of them for one transaction's check beside the loop, a third of working out its shapes)."""
+
+
 def _targets(graph: Graph, node: URIRef, classes: set[Any], tests: Iterable[tuple[URIRef, Any]]) -> bool:
     """Whether a shape with these target declarations targets ``node`` (of ``classes``)."""
     for kind, value in tests:
-        if kind == SH.targetNode and node == value:
+        if kind == _TARGET_NODE and node == value:
             return True
-        if kind == SH.targetSubjectsOf and (node, value, None) in graph:
+        if kind == _TARGET_SUBJECTS_OF and (node, value, None) in graph:
             return True
-        if kind == SH.targetObjectsOf and (None, value, node) in graph:
+        if kind == _TARGET_OBJECTS_OF and (None, value, node) in graph:
             return True
-        if kind == SH.targetClass and value in classes:
+        if kind == _TARGET_CLASS and value in classes:
             return True
     return False
 

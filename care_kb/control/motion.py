@@ -388,6 +388,8 @@ class MotionControl:
         :data:`PUSH_TILT`) from where the touch began. Pushing on is deepening the touch or
         moving the hand toward the object while touching it: a bottle tipping away ahead of
         the hand keeps the touch's depth, and is still being pushed over."""
+        if not contacts.pressed and not contacts.touched:
+            return []  # nothing touched: nothing deeper (most steps, and the cheap way)
         before = self._contacts
         pressed = deeper(before.pressed, contacts.pressed)
         hand, heading = self.ee[:3, 3], ee_new[:3, 3] - self.ee[:3, 3]

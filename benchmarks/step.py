@@ -12,7 +12,8 @@ The stages are wall-clock times; ``pipeline_cpu`` is the same pipeline in the th
 time, which preemption on a shared machine does not inflate (each row carries the load
 average). The steps in which an activity completes — three per pour, each paying a validated
 KB transaction (PDDL effects, SHACL check, change events) — are the case ``completion``, not
-counted in their phase's case; ``all`` has every step.
+counted in their phase's case; ``all`` has every step. ``over_5ms`` (``over_5ms_cpu``) counts
+a case's steps whose pipeline took more than 5 ms of wall clock (of CPU time).
 
 The loop is paced to the wall clock at 100 Hz, as a person's device drives it: the KB's
 transactions run beside it (:mod:`care_kb.kb.commits`), in the time the loop sleeps. With
@@ -98,6 +99,9 @@ def main() -> None:
             row[f"{stage}_median_ms"] = round(statistics.median(stages[stage]), 4)
             row[f"{stage}_p99_ms"] = round(_percentile(stages[stage], 0.99), 4)
             row[f"{stage}_max_ms"] = round(max(stages[stage]), 4)
+        # issue 17's "no step over 5 ms": how many are, by the wall clock and by CPU time
+        row["over_5ms"] = sum(v > 5.0 for v in stages["pipeline"])
+        row["over_5ms_cpu"] = sum(v > 5.0 for v in stages["pipeline_cpu"])
         row["median_ms"] = row["pipeline_median_ms"]
         row["p99_ms"] = row["pipeline_p99_ms"]
         row["baseline"] = "direct_mode_pipeline"

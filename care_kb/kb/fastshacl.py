@@ -245,8 +245,9 @@ def _shape_targets() -> dict[URIRef, tuple[tuple[URIRef, Any], ...]]:
 
 _TARGET_NODE, _TARGET_SUBJECTS_OF = SH.targetNode, SH.targetSubjectsOf
 _TARGET_OBJECTS_OF, _TARGET_CLASS = SH.targetObjectsOf, SH.targetClass
-"""The target kinds, made once: ``SH.targetNode`` builds a new URIRef at every access (7,000
-of them for one transaction's check beside the loop, a third of working out its shapes)."""
+"""The target kinds, made once: ``SH.targetNode`` builds (and validates) a new URIRef at every
+access — 369 of them for a completion's check beside the loop (three focus nodes), about half
+of working out its shapes (docs/decisions.md, "The step's own work trimmed")."""
 
 
 def _targets(graph: Graph, node: URIRef, classes: set[Any], tests: Iterable[tuple[URIRef, Any]]) -> bool:

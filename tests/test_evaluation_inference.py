@@ -130,4 +130,5 @@ def test_the_summary_has_a_row_per_family_scene_and_noise_level() -> None:
     assert [(r["operator"], r["trials"], r["posterior_accuracy"]) for r in rows] == [
         ("careful", 1, 1.0), ("bci", 2, 0.6)]
     text = markdown(rows, per_intention([trial("careful", 1.0), trial("bci", 0.5)]))
-    assert "| careful | pouring | 0.25 | 1 | 100.0% |" in text and "| bci | pouring | pick bottle |" in text
+    assert "| careful | pouring | 0.25 | 1 | 100.0% [100.0, 100.0] |" in text  # with its interval
+    assert "| bci | pouring | pick bottle |" in text

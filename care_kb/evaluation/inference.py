@@ -54,7 +54,6 @@ Trials are seeded — ``seed·100000 + 1000·k + index`` for the ``k``-th intent
 from __future__ import annotations
 
 import math
-import statistics
 import time
 import traceback
 from collections.abc import Sequence
@@ -84,9 +83,11 @@ from .inference_intentions import (
     UNAMBIGUOUS,
     Intention,
 )
+from .inference_summary import markdown, per_intention, summarize
 from .study import ExtraResult, StudyConfig
 
-__all__ = ["AMBIGUOUS", "INTENTIONS", "NOISE_LEVELS", "UNAMBIGUOUS", "run", "specs"]
+__all__ = ["AMBIGUOUS", "INTENTIONS", "NOISE_LEVELS", "UNAMBIGUOUS", "markdown", "per_intention", "run",
+           "specs", "summarize"]
 
 # ------------------------------------------------------------------------------------ trials
 @dataclass(frozen=True)
@@ -291,110 +292,6 @@ def run_trials(config: StudyConfig, progress: Progress | None = None) -> list[In
         raise RuntimeError(f"{len(errors)} inference trial(s) raised:\n" + "\n".join(errors))
     results.sort(key=lambda r: order[(r.operator, r.scene, r.intention, r.noise, r.index)])
     return results
-
-
-# ----------------------------------------------------------------------------------- summary
-def _median_settling(values: Sequence[float | None], durations: Sequence[float]) -> float:
-    """Median settling time; a trial that never settled counts as its whole approach."""
-    times = [v if v is not None else d for v, d in zip(values, durations, strict=True)]
-    return round(statistics.median(times), 3)
-
-
-def summarize(trials: Sequence[InferenceTrial]) -> list[dict[str, Any]]:
-    """One row per operator family, scene and noise level (``task`` = ``"inference"``)."""
-    rows = []
-    families = list(dict.fromkeys(t.operator for t in trials))
-    keys = sorted({(t.operator, t.scene, t.noise) for t in trials},
-                  key=lambda k: (families.index(k[0]), list(INTENTIONS).index(k[1]), k[2]))
-    for family, scene, noise in keys:
-        group = [t for t in trials if t.operator == family and t.scene == scene and t.noise == noise]
-        durations = [t.seconds for t in group]
-        rows.append({
-            "task": "inference",
-            "operator": family,
-            "scene": scene,
-            "noise": noise,
-            "trials": len(group),
-            "intentions": sorted({t.intention for t in group}),
-            "posterior_accuracy": round(statistics.fmean(t.posterior_accuracy for t in group), 4),
-            "closest_accuracy": round(statistics.fmean(t.closest_accuracy for t in group), 4),
-            "closest_seeded_accuracy": round(statistics.fmean(t.closest_seeded_accuracy for t in group), 4),
-            "assisted_accuracy": round(statistics.fmean(t.assisted_accuracy for t in group), 4),
-            "posterior_settling_s": _median_settling([t.posterior_settling for t in group],
-                                                     durations),
-            "closest_settling_s": _median_settling([t.closest_settling for t in group], durations),
-            "closest_seeded_settling_s": _median_settling([t.closest_seeded_settling for t in group],
-                                                          durations),
-            "posterior_settled": round(sum(t.posterior_settling is not None for t in group) / len(group), 4),
-            "closest_settled": round(sum(t.closest_settling is not None for t in group) / len(group), 4),
-            "approach_s": round(statistics.median(durations), 3),
-            "ambiguous": scene in AMBIGUOUS,
-        })
-    return rows
-
-
-def per_intention(trials: Sequence[InferenceTrial]) -> list[dict[str, Any]]:
-    """The same figures per family and intention (all noise levels together): where each rule
-    goes wrong."""
-    out = []
-    for family in dict.fromkeys(t.operator for t in trials):
-        for scene, intentions in INTENTIONS.items():
-            for intention in intentions:
-                group = [t for t in trials if t.operator == family and t.scene == scene
-                         and t.intention == intention.label]
-                if group:
-                    out.append(_intention_row(family, scene, intention.label, group))
-    return out
-
-
-def _intention_row(family: str, scene: str, intention: str, group: Sequence[InferenceTrial]
-                   ) -> dict[str, Any]:
-    durations = [t.seconds for t in group]
-    return {
-        "operator": family, "scene": scene, "intention": intention, "trials": len(group),
-        "posterior_accuracy": round(statistics.fmean(t.posterior_accuracy for t in group), 4),
-        "closest_accuracy": round(statistics.fmean(t.closest_accuracy for t in group), 4),
-        "closest_seeded_accuracy": round(statistics.fmean(t.closest_seeded_accuracy for t in group), 4),
-        "assisted_accuracy": round(statistics.fmean(t.assisted_accuracy for t in group), 4),
-        "posterior_settling_s": _median_settling([t.posterior_settling for t in group], durations),
-        "closest_settling_s": _median_settling([t.closest_settling for t in group], durations),
-        "ended": {e: sum(t.ended == e for t in group) for e in ("engaged", "operator", "time")},
-    }
-
-
-def markdown(rows: Sequence[dict[str, Any]], by_intention: Sequence[dict[str, Any]]) -> str:
-    lines = [
-        "## Inference accuracy (issue 8)",
-        "",
-        "Fraction of the steps after the first 25 % of the approach at which each rule names the "
-        "action the simulated person means; median time until it names it for good (a trial that "
-        "never settles counts as its whole approach). Posterior: the command-history posterior; "
-        "closest: the thesis's closest-object rule, on the same steps, ties by action name; "
-        "seeded: the same rule, ties broken by a random order drawn from the trial's seed. "
-        "Scenes marked * are built to be ambiguous.",
-        "",
-        "| operator | scene | noise | trials | posterior | closest | seeded | assisted | "
-        "settling posterior (s) | settling closest (s) | settling seeded (s) | approach (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        star = " *" if r["ambiguous"] else ""
-        lines.append(f"| {r['operator']} | {r['scene']}{star} | {r['noise']:.2f} | {r['trials']} | "
-                     f"{r['posterior_accuracy']:.1%} | "
-                     f"{r['closest_accuracy']:.1%} | {r['closest_seeded_accuracy']:.1%} | "
-                     f"{r['assisted_accuracy']:.1%} | {r['posterior_settling_s']:.2f} | "
-                     f"{r['closest_settling_s']:.2f} | {r['closest_seeded_settling_s']:.2f} | "
-                     f"{r['approach_s']:.2f} |")
-    lines += ["", "| operator | scene | intention | trials | posterior | closest | seeded | assisted | "
-              "settling posterior (s) | settling closest (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in by_intention:
-        lines.append(f"| {r['operator']} | {r['scene']} | {r['intention']} | {r['trials']} | "
-                     f"{r['posterior_accuracy']:.1%} | "
-                     f"{r['closest_accuracy']:.1%} | {r['closest_seeded_accuracy']:.1%} | "
-                     f"{r['assisted_accuracy']:.1%} | "
-                     f"{r['posterior_settling_s']:.2f} | "
-                     f"{r['closest_settling_s']:.2f} |")
-    return "\n".join(lines) + "\n"
 
 
 def run(config: StudyConfig, progress: Progress | None = None) -> ExtraResult:

@@ -267,20 +267,27 @@ class InteractionModel:
     def progress(self, action: GroundAction, motion: Motion) -> float:
         """How much nearer the commanded motion brings the candidate's mover to its target (m;
         negative: farther). Sweeping activities count motion along the target near it."""
+        return self._score(action, motion)[0]
+
+    def _score(self, action: GroundAction, motion: Motion) -> tuple[float, float | None]:
+        """The progress and, for a candidate aimed at a *point* (a grasp, a pouring frame), the
+        mover's distance to it now (None for a surface, a sweep, a target carried along)."""
         spec = self.interactions.get(action.name)
         if spec is None:
-            return 0.0
+            return 0.0, None
         moved = self._mover(spec.mover, action, motion)
         if moved is None:
-            return 0.0
+            return 0.0, None
         target, carried = self._target(spec.target, action, motion)
         if target is None or carried:
-            return 0.0  # a target moving with the hand: no progress to be made by moving
+            return 0.0, None  # a target moving with the hand: no progress to be made by moving
         m0, m1 = moved
         a = self._offset(target, m0, motion)
         b = self._offset(target, m1, motion)
         d0 = math.sqrt(dot(a, a))
         gain = d0 - math.sqrt(dot(b, b))
+        band = spec.sweep_band
+        point = None if isinstance(target, Roi) or band is not None else d0
         if isinstance(target, Roi):  # pressing on into the surface: still going down onto it
             gain += self._pressed(target, m1, motion) - self._pressed(target, m0, motion)
             # beside the ROI and below its plane the press and the in-plane distance change
@@ -289,16 +296,15 @@ class InteractionModel:
             step = sub(m1, m0)
             length = math.sqrt(dot(step, step))
             gain = min(length, max(-length, gain))
-        band = spec.sweep_band
         if band is None or d0 >= (1.0 + SWEEP_FADE) * band or self._beside(target, a):
-            return gain
+            return gain, point
         sweep = self._sweep(target, a, d0, m0, m1, motion, self.stroke)
         if sweep is None:
-            return gain
+            return gain, point
         if d0 < band:
-            return sweep
+            return sweep, point
         w = ((1.0 + SWEEP_FADE) * band - d0) / (SWEEP_FADE * band)  # 1 at the band, 0 a fade above
-        return (1.0 - w) * gain + w * sweep
+        return (1.0 - w) * gain + w * sweep, point
 
     @staticmethod
     def _beside(target: Target, offset: Vec) -> bool:
@@ -335,6 +341,12 @@ class InteractionModel:
 
     def progresses(self, candidates: Sequence[Candidate], motion: Motion) -> list[float]:
         """Every candidate's progress this step; then the step joins the stroke."""
-        out = [self.progress(c.action, motion) for c in candidates]
+        return self.scores(candidates, motion)[0]
+
+    def scores(self, candidates: Sequence[Candidate], motion: Motion
+               ) -> tuple[list[float], list[float | None]]:
+        """Every candidate's progress this step and its distance to a point target (None: not
+        aimed at a point); then the step joins the stroke."""
+        out = [self._score(c.action, motion) for c in candidates]
         self.advance(motion)
-        return out
+        return [g for g, _ in out], [d for _, d in out]

@@ -19,6 +19,25 @@ sponge to the table top) and ``δ_t`` the user's *commanded* displacement after 
 — not the executed one, which the assistance has bent and which would feed the inference its
 own guess. Sweeping activities (``care:sweepBand``) count the motion along their surface.
 
+**Arrival.** The progress term reads the command's direction only; its speed says something
+too. Max-ent with a quadratic effort (Ziebart's noisy-rational controller; the velocity form of
+the same model) gives ``log P(u | g) = −(β/2s)·|u − u*_g|²·dt + const``, ``u*_g`` the command a
+person heading for ``g`` gives: about ``s`` (the **cruise** speed) toward it while it is far,
+fading as the hand gets there — ``u*_g = s·h_g·dir_g`` with ``h_g = min(1, V_g/r)`` within the
+**arrival** radius ``r`` of a point target. Expanded, ``−(β/2s)|u|²`` is common to every goal,
+the cross term is ``h_g`` times the progress term above (kept at full weight: the direction
+of a slow final approach still counts), and what is left is ``−(β·s/2)·h_g²·dt``: per second,
+a goal the hand has reached and lingers at earns up to ``β·s/2`` nats over one it has not. So
+a hand held at the bottle while the person's command creeps 1 cm/s sideways (a correction
+of a few millimetres the grasp's fixture does not pass, dev trial 5000) stays the bottle's: the
+creep is worth ``β·|u|·cos θ`` ≈ 0.9 nats/s toward a cup beside it, the arrival ≈ 3.75; a push
+toward that cup at the person's full speed (``|u|·cos θ > s/2``) still wins. Only for point
+targets — a grasp, a pouring frame —: a surface is reached by contact and acted on at once
+(the put-down lets go), and on a sweep's surface the expected command is the stroke, not
+stillness. Each step's arrival evidence is capped so that the candidate's evidence stays
+within ``β·L``, the steady state of a straight approach: standing at a goal is as sure a sign
+as having moved straight at it, not surer, so a change of mind undoes it as fast.
+
 **Forgetting.** The log-evidence of each candidate is a leaky sum, ``E ← λ·E + β·progress``
 with ``λ = exp(−|δ|/L − dt/τ)``: exponential forgetting **per metre commanded** (``L``, default
 0.2 m) and, slowly, per second (``τ``, default 30 s). Forgetting by path rather than by time
@@ -91,20 +110,26 @@ PRUNE = 1e-9
 class PosteriorParams:
     """``beta`` (1/m): rationality — log-odds gained per metre of progress; ``length`` (m): the
     forgetting length (per metre of commanded hand motion); ``tau`` (s): the forgetting time;
-    ``proximity`` (1/m, ≥ 0): the weight of the closest-object prior ``exp(−γ·d)``."""
+    ``proximity`` (1/m, ≥ 0): the weight of the closest-object prior ``exp(−γ·d)``;
+    ``cruise`` (m/s, ≥ 0; 0: off) and ``arrival`` (m): the arrival term's speed of a person
+    heading for a goal not yet reached and the radius within which it fades to stillness."""
 
     beta: float = 150.0
     length: float = 0.2
     tau: float = 30.0
     proximity: float = 5.0
+    cruise: float = 0.05
+    arrival: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("beta", "length", "tau"):
+        for name in ("beta", "length", "tau", "arrival"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise UserError(f"posterior: {name} expected a finite number > 0, got {value!r}")
-        if not (math.isfinite(self.proximity) and self.proximity >= 0):
-            raise UserError(f"posterior: proximity expected a finite number >= 0, got {self.proximity!r}")
+        for name in ("proximity", "cruise"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise UserError(f"posterior: {name} expected a finite number >= 0, got {value!r}")
 
 
 def key_of(action: GroundAction) -> Key:
@@ -163,15 +188,18 @@ class ForgettingPosterior:
         dt: float,
         moved: float = 0.0,
         log_priors: Sequence[float] | None = None,
+        arrival: Sequence[float] | None = None,
     ) -> list[float]:
         """Forget (``moved`` metres commanded in ``dt`` seconds), add ``β·progress`` for the
-        feasible ``keys``, return their probabilities (in the order of ``keys``)."""
+        feasible ``keys`` and their ``arrival`` evidence (nats, each capped so that a key's
+        evidence does not pass ``β·L``), return their probabilities (in the order of ``keys``)."""
         if not (dt >= 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be a finite number >= 0, got {dt!r}")
         if not (moved >= 0 and math.isfinite(moved)):
             raise ValueError(f"moved must be a finite distance >= 0, got {moved!r}")
         decay = math.exp(-moved / self.params.length - dt / self.params.tau)
         beta = self.params.beta
+        cap = beta * self.params.length
         evidence = self.evidence
         if evidence:
             for k in list(evidence):
@@ -184,6 +212,8 @@ class ForgettingPosterior:
         for i, k in enumerate(keys):
             step = progress[i]
             e = evidence.get(k, 0.0) + (beta * step if math.isfinite(step) else 0.0)
+            if arrival is not None and arrival[i] > 0.0 and e < cap:
+                e += min(arrival[i], cap - e)
             if e != 0.0:
                 evidence[k] = e
             scores.append(e + (log_priors[i] if log_priors is not None else 0.0))
@@ -247,17 +277,32 @@ class IntentionPosterior:
                 + (plan.get(str(c.action), 0.0) if plan else 0.0)
                 for c in candidates]
 
+    def _arrival(self, distances: Sequence[float | None], dt: float) -> list[float] | None:
+        """Each candidate's arrival evidence this step: ``β·(s/2)·(1 − h²)·dt``, ``h = min(1,
+        V/r)`` for a point target ``V`` away (0 for any other target)."""
+        p = self.filter.params
+        if p.cruise <= 0.0 or dt <= 0.0:
+            return None
+        rate = p.beta * 0.5 * p.cruise * dt
+        out = []
+        for d in distances:
+            h = 1.0 if d is None or not math.isfinite(d) else min(1.0, d / p.arrival)
+            out.append(rate * (1.0 - h * h))
+        return out
+
     def update(self, candidates: Sequence[Candidate], motion: Motion | None, dt: float) -> Belief:
         """One step: the feasible candidates (ranked, nearest first), the commanded motion (None:
         no command — only forgetting), the step's duration."""
         keys = [key_of(c.action) for c in candidates]
+        arrival: list[float] | None = None
         if motion is None:
             progress, moved = [0.0] * len(keys), 0.0
         else:
-            progress = self.model.progresses(candidates, motion)
+            progress, distances = self.model.scores(candidates, motion)
             moved = math.dist(motion.hand_now, motion.hand_next)
+            arrival = self._arrival(distances, dt)
         priors = self._priors(candidates)
-        probs = self.filter.step(keys, progress, dt, moved, priors)
+        probs = self.filter.step(keys, progress, dt, moved, priors, arrival)
         order = sorted(range(len(candidates)), key=lambda i: -probs[i])  # stable: ties keep ranking
         self.belief = Belief(tuple(candidates[i].action for i in order), tuple(probs[i] for i in order))
         return self.belief

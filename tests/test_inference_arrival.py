@@ -34,10 +34,12 @@ def test_arrival_evidence_adds_up_to_the_cap_of_a_straight_approach() -> None:
     post = ForgettingPosterior(PosteriorParams(beta=10.0, length=0.1, tau=1e12))  # cap β·L = 1 nat
     for _ in range(3):
         p = post.step([A, B], [0.0, 0.0], DT, 0.0, None, [0.4, 0.0])
-    assert post.evidence[A] == pytest.approx(1.0)  # 0.4 + 0.4 + 0.2: capped at 1
+    assert post.arrived[A] == pytest.approx(1.0)  # 0.4 + 0.4 + 0.2: capped at 1
+    assert A not in post.evidence  # the commands' own progress stays apart (nothing here)
     assert p[0] == pytest.approx(math.e / (math.e + 1.0))
-    post.step([A, B], [0.05, 0.0], DT, 0.0, None, [0.4, 0.0])  # progress may pass the cap …
-    assert post.evidence[A] == pytest.approx(1.5)  # … (0.5 nats), the arrival then adds nothing
+    post.step([A, B], [0.15, 0.0], DT, 0.0, None, [0.4, 0.0])  # progress may pass the cap …
+    assert post.evidence[A] == pytest.approx(1.5)  # … (1.5 nats), the arrival then adds nothing
+    assert post.arrived[A] == pytest.approx(1.0)
 
 
 def test_no_arrival_is_the_old_filter() -> None:
@@ -128,14 +130,16 @@ def test_arrival_never_lifts_evidence_past_the_cap(steps: list[tuple[float, ...]
     params = PosteriorParams()
     cap = params.beta * params.length
     post = ForgettingPosterior(params)
+    plain = ForgettingPosterior(params)
     for pa, pb, ra, rb, moved in steps:
-        before = dict(post.evidence)
+        before = dict(post.arrived)
         probs = post.step([A, B], [pa, pb], DT, moved, None, [ra, rb])
+        plain.step([A, B], [pa, pb], DT, moved)
         assert sum(probs) == pytest.approx(1.0)
+        assert post.evidence == plain.evidence  # the commands' progress: as without arrival
         decay = math.exp(-moved / params.length - DT / params.tau)
-        for k, p, r in ((A, pa, ra), (B, pb, rb)):
-            plain = before.get(k, 0.0) * decay + params.beta * p
-            e = post.evidence.get(k, 0.0)
-            assert e >= plain - 1e-9  # arrival only adds …
-            assert e <= max(plain, cap) + 1e-9  # … and never past the cap
-            assert e <= plain + r + 1e-9
+        for k, r in ((A, ra), (B, rb)):
+            e, a = post.evidence.get(k, 0.0), post.arrived.get(k, 0.0)
+            old = before.get(k, 0.0) * decay
+            assert old - 1e-9 <= a <= old + r + 1e-9  # arrival only adds, at most this step's …
+            assert e + a <= max(cap, e + old) + 1e-9  # … and never past the cap

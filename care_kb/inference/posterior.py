@@ -172,14 +172,19 @@ class Belief:
 
 class ForgettingPosterior:
     """The filter itself, free of geometry: log-evidence per action key with exponential
-    forgetting, normalised over the feasible set each step (hand-checkable)."""
+    forgetting, normalised over the feasible set each step (hand-checkable). ``evidence`` is
+    the memory of the commands' progress alone (the controller reads it as net progress toward
+    an action before it commits to a grasp); ``arrived`` the arrival term's, kept apart and
+    forgotten alike."""
 
     def __init__(self, params: PosteriorParams | None = None) -> None:
         self.params = params or PosteriorParams()
         self.evidence: dict[Key, float] = {}
+        self.arrived: dict[Key, float] = {}
 
     def reset(self) -> None:
         self.evidence.clear()
+        self.arrived.clear()
 
     def step(
         self,
@@ -191,8 +196,9 @@ class ForgettingPosterior:
         arrival: Sequence[float] | None = None,
     ) -> list[float]:
         """Forget (``moved`` metres commanded in ``dt`` seconds), add ``β·progress`` for the
-        feasible ``keys`` and their ``arrival`` evidence (nats, each capped so that a key's
-        evidence does not pass ``β·L``), return their probabilities (in the order of ``keys``)."""
+        feasible ``keys`` and their ``arrival`` evidence (nats; each capped so that the key's
+        evidence and arrival together do not pass ``β·L``), return their probabilities (in the
+        order of ``keys``)."""
         if not (dt >= 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be a finite number >= 0, got {dt!r}")
         if not (moved >= 0 and math.isfinite(moved)):
@@ -200,23 +206,25 @@ class ForgettingPosterior:
         decay = math.exp(-moved / self.params.length - dt / self.params.tau)
         beta = self.params.beta
         cap = beta * self.params.length
-        evidence = self.evidence
-        if evidence:
-            for k in list(evidence):
-                v = evidence[k] * decay
+        evidence, arrived = self.evidence, self.arrived
+        for memory in (evidence, arrived):
+            for k in list(memory):
+                v = memory[k] * decay
                 if abs(v) < PRUNE:
-                    del evidence[k]
+                    del memory[k]
                 else:
-                    evidence[k] = v
+                    memory[k] = v
         scores = []
         for i, k in enumerate(keys):
             step = progress[i]
             e = evidence.get(k, 0.0) + (beta * step if math.isfinite(step) else 0.0)
-            if arrival is not None and arrival[i] > 0.0 and e < cap:
-                e += min(arrival[i], cap - e)
             if e != 0.0:
                 evidence[k] = e
-            scores.append(e + (log_priors[i] if log_priors is not None else 0.0))
+            a = arrived.get(k, 0.0)
+            if arrival is not None and arrival[i] > 0.0 and e + a < cap:
+                a += min(arrival[i], cap - e - a)
+                arrived[k] = a
+            scores.append(e + a + (log_priors[i] if log_priors is not None else 0.0))
         if not scores:
             return []
         top = max(scores)

@@ -191,11 +191,16 @@ class Engagement:
         # arbiter's ``full``) — the hand passed over the bowl's rim on its way to the bottle.
         # Not at ``engage``: with the bowl right behind the bottle the posterior crosses 0.6 to
         # and fro on the way in, and each cancelled fixture turned the hand (it knocked the
-        # bottle over). Whether the other activity can engage yet does not matter: the bowl's
-        # fixture kept until the bottle's pick could engage held the hand over the bowl for
-        # 16 s while the person, sure of the bottle by the posterior, headed past it (dev 12003).
-        return (elsewhere and selected is not None
-                and belief.probability(selected) >= self.arbiter.params.full)
+        # bottle over). And the other activity can engage now, or the user's commands are
+        # leaving this one (:data:`RETREAT_PROGRESS`): the bowl's fixture kept until the
+        # bottle's pick could engage held the hand over the bowl for 16 s while the person,
+        # sure of the bottle by the posterior, headed past it (dev 12003); but a hand held
+        # still over the cup, waiting for the stream, is not leaving the cup's pour however
+        # the posterior drifts toward the bowl beside it (dev 21002).
+        if not (elsewhere and selected is not None
+                and belief.probability(selected) >= self.arbiter.params.full):
+            return False
+        return self.can_engage(selected) or self._progress(active.action) <= -RETREAT_PROGRESS
 
     def can_engage(self, action: GroundAction | None) -> bool:
         return action is not None and self._runner_for(action).runner.ready()
@@ -298,10 +303,15 @@ class Engagement:
         params = self.arbiter.params
         if p == 0.0:
             return True
-        evidence = self.posterior.filter.evidence.get(key_of(action), 0.0) / self.posterior.params.beta
+        evidence = self._progress(action)
         if grasp:
             return p >= params.full and evidence >= COMMIT_PROGRESS
         return p >= params.engage and evidence >= (COMMIT_PROGRESS if approach else -RETREAT_PROGRESS)
+
+    def _progress(self, action: GroundAction) -> float:
+        """The user's net progress (m) toward ``action``, in the posterior's memory of the
+        commands (its evidence over ``β``; the arrival term not included)."""
+        return self.posterior.filter.evidence.get(key_of(action), 0.0) / self.posterior.params.beta
 
     def may_let_go(self, action: GroundAction, candidates: list[Candidate]) -> bool:
         """Whether the active put-down may let go of the held object now: at full confidence

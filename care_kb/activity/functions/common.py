@@ -21,9 +21,15 @@ Finished = Callable[[ActivityContext, Sequence[Any], Array], bool]
 
 def autonomous(finished: Finished) -> Callable[[Callable[..., Array]], Callable[..., Array]]:
     """Mark a geometric function as an autonomous segment that ends when ``finished`` holds."""
+    return _marked("finished", finished)
+
+
+def _marked(attribute: str, predicate: Any) -> Callable[[Callable[..., Array]], Callable[..., Array]]:
+    """A decorator that sets ``attribute`` of the function to ``predicate`` (read back with
+    ``getattr``: :func:`finished_predicate`, :func:`changed_predicate`)."""
 
     def mark(fn: Callable[..., Array]) -> Callable[..., Array]:
-        fn.finished = finished  # type: ignore[attr-defined]
+        setattr(fn, attribute, predicate)
         return fn
 
     return mark
@@ -42,12 +48,7 @@ def changes_world(changed: Changed) -> Callable[[Callable[..., Array]], Callable
     ``changed(ctx, args)`` holds the activity is latched, as after a completed skill (it
     runs to its end, not cancelled for another candidate) — a pour under way has moved
     liquid (issue 20: a cup's pour taken for the bowl's mid-stream poured into both)."""
-
-    def mark(fn: Callable[..., Array]) -> Callable[..., Array]:
-        fn.changed = changed  # type: ignore[attr-defined]
-        return fn
-
-    return mark
+    return _marked("changed", changed)
 
 
 def changed_predicate(fn: Callable[..., Any]) -> Changed | None:
